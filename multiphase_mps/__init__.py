@@ -1,0 +1,20 @@
+"""multiphase-mps: fine solid grains and liquids together with the Moving Particle Semi-implicit
+method (Kim, Kim, Jang & Cho), one engine in 2D and 3D with material plugins."""
+from __future__ import annotations
+
+__version__ = "0.1.0"
+
+from .config import SolverConfig  # noqa: E402
+from .errors import InputError, SimulationUnstable  # noqa: E402
+from .integrator import Simulation  # noqa: E402
+from .material import MaterialModel, SceneInfo  # noqa: E402
+from .params import Parameter, RunParams, param  # noqa: E402
+from .registry import load_material, register_material  # noqa: E402
+from .scene import ParticleBlock, Probe, Scene, WallBlock  # noqa: E402
+from .state import RunState  # noqa: E402
+from .terms import Context, FieldSpec, Form, Stage, Term  # noqa: E402
+
+__all__ = ["Context", "FieldSpec", "Form", "InputError", "MaterialModel", "Parameter",
+           "ParticleBlock", "Probe", "RunParams", "RunState", "Scene", "SceneInfo",
+           "Simulation", "SimulationUnstable", "SolverConfig", "Stage", "Term", "WallBlock",
+           "load_material", "param", "register_material", "__version__"]

@@ -1,0 +1,113 @@
+"""Analysis a user can call on a run: surge front, reference curves, hydrostatic pressure error.
+
+All functions are vectorised NumPy over the particle arrays (no loops over particles).
+"""
+from __future__ import annotations
+
+import csv
+import importlib.resources
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .operators import MATERIAL
+
+
+# ---------------------------------------------------------------------------- surge front
+
+def surge_front(x: np.ndarray, kind: np.ndarray, neighbor_count: np.ndarray, l0: float,
+                n_interior: int, floor: float = 0.0, material_mask: np.ndarray | None = None) -> float:
+    """Dam-break surge front (method.md section 5) [m].
+
+    The largest x among material particles within 2 l0 of the floor that have at least half the
+    interior neighbour count ``n_interior`` (so that spray and single droplets do not count).
+    """
+    sel = (kind == MATERIAL) & (x[:, -1] - floor < 2.0 * l0) & (neighbor_count >= 0.5 * n_interior)
+    if material_mask is not None:
+        sel &= material_mask
+    return float(x[sel, 0].max()) if sel.any() else float("nan")
+
+
+def reference_front(name: str) -> tuple[np.ndarray, np.ndarray]:
+    """(T, Z) of a cited reference curve: ``"ko_mps"``, ``"ko_experiment"`` or ``"martin_moyce"``."""
+    files = {"ko_mps": ("koshizuka_oka_1996_front.csv", "mps"),
+             "ko_experiment": ("koshizuka_oka_1996_front.csv", "experiment"),
+             "martin_moyce": ("martin_moyce_1952_n2_2_front.csv", None)}
+    fname, source = files[name]
+    text = (importlib.resources.files("multiphase_mps") / "data" / fname).read_text()
+    rows = [r for r in csv.DictReader(line for line in text.splitlines() if not line.startswith("#"))]
+    if source is not None:
+        rows = [r for r in rows if r["source"] == source]
+    T = np.array([float(r["T"]) for r in rows])
+    Z = np.array([float(r["Z"]) for r in rows])
+    order = np.argsort(T)
+    return T[order], Z[order]
+
+
+def front_rms(T_sim: np.ndarray, Z_sim: np.ndarray, T_ref: np.ndarray, Z_ref: np.ndarray,
+              T_max: float = 2.8) -> float:
+    """RMS of Z_sim - Z_ref at the reference times T_ref <= T_max (simulation interpolated)."""
+    ok = np.isfinite(Z_sim)
+    T_sim, Z_sim = T_sim[ok], Z_sim[ok]
+    sel = (T_ref <= T_max) & (T_ref <= T_sim.max())
+    if not sel.any():
+        return float("nan")
+    z = np.interp(T_ref[sel], T_sim, Z_sim)
+    return float(np.sqrt(np.mean((z - Z_ref[sel]) ** 2)))
+
+
+# ---------------------------------------------------------------------------- hydrostatics
+
+@dataclass
+class PressureAverager:
+    """Accumulates each particle's pressure and height over time, keyed by particle id.
+
+    Used as a probe: ``fn(sim)`` adds a sample once ``time >= start`` and returns the largest
+    material speed [m/s] so the probe's series records the settling.
+    """
+
+    start: float
+    samples: int = 0
+    p_sum: np.ndarray | None = None
+    z_sum: np.ndarray | None = None
+    h_sum: float = 0.0
+    l0: float = 0.0
+    max_speed_after_start: float = 0.0
+    _ids: np.ndarray | None = field(default=None, repr=False)
+
+    def __call__(self, sim) -> float:
+        a = sim.state.arrays
+        rows = a["kind"] == MATERIAL
+        v = a["v"][rows]
+        speed = float(np.sqrt(np.max(np.einsum("ij,ij->i", v, v)))) if v.size else 0.0
+        if sim.state.time + 1e-12 >= self.start:
+            ids = a["id"][rows]
+            order = np.argsort(ids)
+            if self.p_sum is None:
+                self._ids = ids[order]
+                self.p_sum = np.zeros(order.size)
+                self.z_sum = np.zeros(order.size)
+                self.l0 = sim.l0
+            self.p_sum += a["p"][rows][order]
+            z = a["x"][rows, -1][order]
+            self.z_sum += z
+            self.h_sum += float(z.max()) + 0.5 * sim.l0
+            self.samples += 1
+            self.max_speed_after_start = max(self.max_speed_after_start, speed)
+        return speed
+
+    def error(self, rho: float, g: float, floor: float = 0.0, skip_layers: int = 2) -> dict:
+        """RMS of (p - rho g (h - z)) / (rho g h) below the top ``skip_layers`` layers."""
+        if not self.samples:
+            return {"samples": 0, "rms_relative": float("nan")}
+        p = self.p_sum / self.samples
+        z = self.z_sum / self.samples
+        h = self.h_sum / self.samples - floor
+        depth = h - (z - floor)
+        sel = depth > skip_layers * self.l0
+        ref = rho * g * depth[sel]
+        err = (p[sel] - ref) / (rho * g * h)
+        return {"samples": self.samples, "water_level": h + floor, "particles": int(sel.sum()),
+                "rms_relative": float(np.sqrt(np.mean(err ** 2))),
+                "max_relative": float(np.max(np.abs(err))),
+                "bottom_pressure_reference": rho * g * h}

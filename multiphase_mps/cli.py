@@ -1,0 +1,111 @@
+"""The ``mps`` command line: ``mps run SCENARIO [...]`` and ``mps list``.
+
+Bad input is one line on stderr naming the field and the allowed range, exit code 2, no
+traceback, nothing written. A run stopped by the blow-up detection exits 3; Ctrl-C exits 130.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from .errors import InputError
+
+
+def _parse_sets(items: list[str]) -> dict[str, str]:
+    out = {}
+    for item in items or []:
+        if "=" not in item:
+            raise InputError("--set", f"expected NAME=VALUE, got {item!r}")
+        k, v = item.split("=", 1)
+        k = k.strip()
+        if not k:
+            raise InputError("--set", f"expected NAME=VALUE, got {item!r}")
+        if k in out:
+            raise InputError(k, "given twice with --set")
+        out[k] = v
+    return out
+
+
+def _cmd_list(args) -> int:
+    from . import registry
+    from .params import parameters_of
+
+    print("scenarios:")
+    for name, ep in sorted(registry.scenarios().items()):
+        mod = registry.scenario(name)
+        print(f"  {name:<22} {getattr(mod, 'DESCRIPTION', '')}")
+        if args.details:
+            for pname, p in parameters_of(mod.Params).items():
+                unit = f" [{p.unit}]" if p.unit else ""
+                print(f"      {pname:<18} = {p.default!s:<12} {p.doc}{unit}; {p.allowed()}")
+    print("materials:")
+    for row in registry.materials_catalogue():
+        print(f"  {row['name']:<22} ({row['model']}) {row['description']}")
+        if args.details:
+            cls = registry.model(row["model"])
+            vals = registry.read_definition(Path(row["path"]))["values"]
+            for p in cls.all_parameters():
+                unit = f" [{p.unit}]" if p.unit else ""
+                print(f"      {p.name:<18} = {vals.get(p.name, p.default)!s:<12} {p.doc}{unit}; {p.allowed()}")
+    print("material models:")
+    for key, (cls, provider) in sorted(registry.models().items()):
+        print(f"  {key:<22} {cls.description} [{provider}]")
+    return 0
+
+
+def _cmd_run(args, argv) -> int:
+    from .render import render_in_subprocess
+    from .run import simulate
+
+    sets = _parse_sets(args.set)
+    out = Path(args.out) if args.out else Path("runs") / f"{args.scenario}_{time.strftime('%Y%m%d-%H%M%S')}"
+    res = simulate(args.scenario, sets, out, overwrite=args.overwrite, unsafe_dt=args.unsafe_dt,
+                   progress=not args.quiet, max_steps=args.max_steps,
+                   command=["mps"] + list(argv), log=(lambda *a, **k: None) if args.quiet else print)
+    if args.plot and res.out_dir is not None and res.status != "unstable":
+        from . import registry
+
+        mod = registry.scenario(args.scenario)
+        times = list(getattr(mod, "SNAPSHOT_TIMES", ())) + [res.sim.state.time]
+        ok, msg = render_in_subprocess(res.out_dir, times)
+        print(msg if ok else f"warning: {msg}", file=sys.stderr if not ok else sys.stdout)
+        plot = getattr(mod, "plot", None)
+        if ok and plot is not None:
+            plot(res)
+    print(f"output: {res.out_dir}")
+    return res.exit_code
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ap = argparse.ArgumentParser(prog="mps", description="multiphase-mps: grains and liquids with MPS")
+    sub = ap.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("run", help="run a scenario")
+    r.add_argument("scenario")
+    r.add_argument("--out", help="output folder (default: runs/SCENARIO_TIMESTAMP)")
+    r.add_argument("--set", action="append", metavar="NAME=VALUE", default=[],
+                   help="set a scenario parameter (repeatable); `mps list --details` lists them")
+    r.add_argument("--plot", action="store_true", help="render PNG snapshots (pyvista, off-screen)")
+    r.add_argument("--overwrite", action="store_true", help="reuse an output folder that holds files")
+    r.add_argument("--unsafe-dt", action="store_true", help="let a fixed dt pass its stability limit")
+    r.add_argument("--max-steps", type=int, default=None, help="stop after this many steps")
+    r.add_argument("--quiet", action="store_true", help="no progress bar or tables")
+    lst = sub.add_parser("list", help="list scenarios and materials")
+    lst.add_argument("--details", action="store_true", help="every parameter with unit and range")
+    args = ap.parse_args(argv)
+    try:
+        if args.command == "list":
+            return _cmd_list(args)
+        return _cmd_run(args, argv)
+    except InputError as exc:
+        print(f"error: {exc.field}: {exc.message}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

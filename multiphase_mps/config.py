@@ -1,0 +1,78 @@
+"""Solver settings (frozen, checked on construction) and the time-step limits.
+
+Time step (method.md section 2): a Courant limit ``dt <= C l0 / U`` and, with viscosity, the
+explicit-diffusion limit. Forward Euler on the MPS Laplacian ``nu 2d/(lambda0 n0) sum w (u_j - u_i)``
+is stable while ``dt nu 2d / lambda0 <= 1`` (the graph Laplacian normalised by ``n0`` has
+eigenvalues up to 2); we keep half of that: ``dt <= lambda0 / (4 d nu)``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .errors import InputError
+from .kernel import LatticeConstants
+
+
+@dataclass(frozen=True)
+class SolverConfig:
+    """Engine settings of one run.
+
+    Parameters
+    ----------
+    courant : float
+        C of the adaptive step ``dt = C l0 / max(U, |u|max)``.
+    courant_limit : float
+        The largest Courant number accepted for a fixed ``dt`` without ``unsafe_dt`` (1: a
+        particle may not cross a whole spacing in one step).
+    dt : float or None
+        Fixed time step [s]; None for the adaptive one.
+    unsafe_dt : bool
+        Let a fixed ``dt`` pass its limit on purpose (stability stress tests).
+    ppe_rtol, ppe_gamma, compressibility
+        See :class:`~multiphase_mps.ppe.PressureSolver`.
+    surface_beta : float or None
+        Number-density threshold of the free surface (None: 0.97 in 2D, 0.98 in 3D).
+    surface_count_ratio : float
+        Neighbour-count threshold of the free surface, as a share of N0 (0.85).
+    speed_bound : float
+        Blow-up bound on the speed, as a multiple of the a-priori velocity scale U.
+    """
+
+    courant: float = 0.2
+    courant_limit: float = 1.0
+    dt: float | None = None
+    unsafe_dt: bool = False
+    re_factor: float = 2.1
+    ppe_rtol: float = 1e-8
+    ppe_gamma: float = 0.01
+    compressibility: float = 1e-9
+    ppe_method: str = "amg-cg"
+    surface_beta: float | None = None
+    surface_count_ratio: float = 0.85
+    speed_bound: float = 5.0
+
+    def beta(self, dim: int) -> float:
+        return self.surface_beta if self.surface_beta is not None else (0.97 if dim == 2 else 0.98)
+
+
+def viscous_dt_limit(lattice: LatticeConstants, nu_max: float) -> float:
+    """dt <= lambda0 / (4 d nu) (module docstring); infinite without viscosity."""
+    if nu_max <= 0:
+        return float("inf")
+    return lattice.lambda0 / (4.0 * lattice.dim * nu_max)
+
+
+def check_fixed_dt(cfg: SolverConfig, lattice: LatticeConstants, velocity_scale: float,
+                   nu_max: float, basis: str) -> None:
+    """Refuse a fixed dt past its stability limit (before any compute), unless unsafe_dt."""
+    if cfg.dt is None or cfg.unsafe_dt:
+        return
+    courant = cfg.courant_limit * lattice.l0 / velocity_scale
+    visc = viscous_dt_limit(lattice, nu_max)
+    limit = min(courant, visc)
+    if cfg.dt > limit:
+        which = (f"Courant number {cfg.courant_limit:g} at U = {velocity_scale:.3g} m/s ({basis}), "
+                 f"l0 = {lattice.l0:.4g} m") if courant <= visc else \
+                f"viscous limit lambda0/(4 d nu) with nu = {nu_max:.3g} m2/s"
+        raise InputError("dt", f"got {cfg.dt:g} s, past its stability limit: allowed (0, {limit:.4g}] s "
+                               f"({which}); pass --unsafe-dt to run it anyway")

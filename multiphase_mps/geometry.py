@@ -1,0 +1,130 @@
+"""Particle lattices, tanks and plates (wall particles plus dummy layers) in 2D and 3D.
+
+Coordinates: the last axis is vertical (z up); in 2D the axes are (x, z). A material block fills a
+box with particles at the centres of cells of side ``l0`` (so the box's faces are the analytic
+boundaries). Walls are one layer of PPE wall particles against the material and two layers of
+dummy particles behind it (``re = 2.1 l0`` reaches two layers; method.md section 2 "Walls"), at
+distances ``(k - 1/2) l0`` behind the analytic face.
+"""
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+
+from .operators import DUMMY, WALL
+
+WALL_LAYERS = 3  # one PPE wall layer + two dummy layers
+
+
+def _axis_cells(lo: float, hi: float, l0: float) -> np.ndarray:
+    """Cell centres filling [lo, hi] with a spacing as close to l0 as fits a whole number."""
+    n = max(int(round((hi - lo) / l0)), 1)
+    h = (hi - lo) / n
+    return lo + (np.arange(n) + 0.5) * h
+
+
+def block(lo, hi, l0: float) -> np.ndarray:
+    """Particles at cell centres of spacing exactly ``l0`` filling the box [lo, hi).
+
+    The count along each axis is the whole number of ``l0`` that fits (the block is never larger
+    than asked).
+    """
+    lo = np.asarray(lo, dtype=float)
+    hi = np.asarray(hi, dtype=float)
+    axes = []
+    for a, b in zip(lo, hi):
+        n = int(np.floor((b - a) / l0 + 1e-6))
+        axes.append(a + (np.arange(n) + 0.5) * l0)
+    if any(len(a) == 0 for a in axes):
+        return np.zeros((0, len(lo)))
+    mesh = np.meshgrid(*axes, indexing="ij")
+    return np.stack([m.ravel() for m in mesh], axis=1)
+
+
+def open_tank(lo, hi, l0: float, layers: int = WALL_LAYERS):
+    """Walls around the box [lo, hi] on every face but the top (no lid).
+
+    Returns (x, kind): the layer touching the inside is WALL, the others DUMMY.
+    """
+    lo = np.asarray(lo, dtype=float)
+    hi = np.asarray(hi, dtype=float)
+    dim = lo.shape[0]
+    coords, layer_of = [], []
+    for ax in range(dim):
+        inner = _axis_cells(lo[ax], hi[ax], l0)
+        below = lo[ax] - (np.arange(1, layers + 1) - 0.5) * l0
+        parts = [below[::-1], inner]
+        lays = [np.arange(layers, 0, -1), np.zeros(inner.size, int)]
+        if ax < dim - 1:  # the top (last axis) stays open
+            above = hi[ax] + (np.arange(1, layers + 1) - 0.5) * l0
+            parts.append(above)
+            lays.append(np.arange(1, layers + 1))
+        coords.append(np.concatenate(parts))
+        layer_of.append(np.concatenate(lays))
+    pts, lay = [], []
+    for idx in itertools.product(*[range(len(c)) for c in coords]):
+        layer = max(layer_of[ax][k] for ax, k in enumerate(idx))
+        if layer == 0:
+            continue
+        pts.append([coords[ax][k] for ax, k in enumerate(idx)])
+        lay.append(layer)
+    x = np.array(pts, dtype=float)
+    kind = np.where(np.array(lay) == 1, WALL, DUMMY).astype(np.int8)
+    return x, kind
+
+
+def tank_solids(lo, hi, l0: float, layers: int = WALL_LAYERS):
+    """Analytic solid regions (boxes) of an open tank's floor and side walls."""
+    lo = np.asarray(lo, dtype=float)
+    hi = np.asarray(hi, dtype=float)
+    dim = lo.shape[0]
+    t = layers * l0
+    boxes = []
+    outer_lo = lo - t
+    outer_hi = hi + t
+    outer_hi[-1] = hi[-1]
+    floor_hi = outer_hi.copy()
+    floor_hi[-1] = lo[-1]
+    boxes.append((outer_lo.copy(), floor_hi))
+    for ax in range(dim - 1):
+        a_lo, a_hi = outer_lo.copy(), outer_hi.copy()
+        a_hi[ax] = lo[ax]
+        boxes.append((a_lo, a_hi))
+        b_lo, b_hi = outer_lo.copy(), outer_hi.copy()
+        b_lo[ax] = hi[ax]
+        boxes.append((b_lo, b_hi))
+    return boxes
+
+
+def plate(axis: int, position: float, direction: int, lo, hi, l0: float, layers: int = WALL_LAYERS):
+    """A flat wall whose face is the plane ``x[axis] = position``, material on the side opposite
+    to ``direction`` (+1: the wall extends towards +axis). Spans [lo, hi] on the other axes.
+
+    Returns (x, kind, solid_box).
+    """
+    lo = np.asarray(lo, dtype=float)
+    hi = np.asarray(hi, dtype=float)
+    dim = lo.shape[0]
+    coords = []
+    for ax in range(dim):
+        if ax == axis:
+            coords.append(position + direction * (np.arange(1, layers + 1) - 0.5) * l0)
+        else:
+            coords.append(_axis_cells(lo[ax], hi[ax], l0))
+    mesh = np.meshgrid(*coords, indexing="ij")
+    x = np.stack([m.ravel() for m in mesh], axis=1)
+    layer = np.rint(np.abs(x[:, axis] - position) / l0 + 0.5).astype(int)
+    kind = np.where(layer == 1, WALL, DUMMY).astype(np.int8)
+    box_lo, box_hi = lo.copy(), hi.copy()
+    ends = sorted([position, position + direction * layers * l0])
+    box_lo[axis], box_hi[axis] = ends
+    return x, kind, (box_lo, box_hi)
+
+
+def jitter(x: np.ndarray, amplitude: float, seed: int) -> np.ndarray:
+    """Displace each coordinate by a uniform random amount in [-amplitude, amplitude]."""
+    if amplitude <= 0:
+        return x
+    rng = np.random.default_rng(seed)
+    return x + rng.uniform(-amplitude, amplitude, size=x.shape)

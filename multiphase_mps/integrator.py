@@ -1,0 +1,390 @@
+"""The semi-implicit MPS step shared by every material (method.md section 2).
+
+:class:`Simulation` owns the particle state, the plan, the neighbour lists and the one pressure
+solve; it knows nothing about particular materials or files. One step:
+
+1. events (a gate removed at its time), cell sort, neighbour list at ``x^n``;
+2. PREPARE terms, then EXPLICIT terms and gravity: ``u* = u^n + dt a``, ``x* = x^n + dt u*``;
+3. neighbour list at ``x*``, collision model (``x* += dt du``), number density ``n*``, free surface;
+4. one PPE for all particles, pressure-gradient correction ``u** = u* - dt <grad p / rho>``;
+5. CORRECT terms on ``u**`` (friction and other forces that must see every other force);
+   ``u^{n+1}`` is final and ``x^{n+1} = x^n + dt u^{n+1}``;
+6. blow-up detection: on failure the state is rolled back to the start of the step (the last good
+   state) and :class:`~multiphase_mps.errors.SimulationUnstable` carries the diagnostic.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from numba import njit, prange
+
+from . import operators as ops
+from .collision import collide
+from .config import SolverConfig, check_fixed_dt, viscous_dt_limit
+from .errors import SimulationUnstable
+from .kernel import lattice_constants
+from .neighbors import NeighborList, cell_sort_permutation
+from .operators import DUMMY, MATERIAL, WALL
+from .plan import build_plan
+from .ppe import PressureSolver
+from .scene import Scene
+from .state import RunState
+from .terms import Context, Stage
+from .timing import StageTimer
+
+
+@njit(cache=True, parallel=True)
+def _kinetic_work(dest, inv_mass, v, a_before, a_after, dt):
+    """sum_i m_i v_i . (a_after - a_before)_i dt: the work a term does in the prediction."""
+    s = 0.0
+    dim = v.shape[1]
+    for q in prange(dest.shape[0]):
+        i = dest[q]
+        d = 0.0
+        for ax in range(dim):
+            d += v[i, ax] * (a_after[i, ax] - a_before[i, ax])
+        s += d / inv_mass[i]
+    return s * dt
+
+
+@njit(cache=True, parallel=True)
+def _kinetic_energy(dest, inv_mass, v):
+    s = 0.0
+    dim = v.shape[1]
+    for q in prange(dest.shape[0]):
+        i = dest[q]
+        d = 0.0
+        for ax in range(dim):
+            d += v[i, ax] * v[i, ax]
+        s += 0.5 * d / inv_mass[i]
+    return s
+
+
+@njit(cache=True, parallel=True)
+def _wall_density(kind, mat, rho, start, nbr, out):
+    """Density of each wall particle: the mean of its material neighbours' (unchanged if none).
+
+    Keeps the PPE pair coefficient 2/(rho_i + rho_j) equal to 1/rho against a wall in contact with
+    a single material, whatever the other materials of the scene.
+    """
+    for i in prange(kind.shape[0]):
+        if kind[i] == MATERIAL:
+            out[i] = rho[i]
+            continue
+        s = 0.0
+        m = 0
+        for k in range(start[i], start[i + 1]):
+            j = nbr[k]
+            if kind[j] == MATERIAL:
+                s += rho[j]
+                m += 1
+        out[i] = s / m if m > 0 else rho[i]
+
+
+class Simulation:
+    """One run of a scene under a solver configuration (see the module docstring)."""
+
+    def __init__(self, scene: Scene, config: SolverConfig, state: RunState | None = None):
+        scene.validate()
+        self.scene = scene
+        self.cfg = config
+        self.dim = scene.dim
+        self.l0 = scene.l0
+        self.lattice = lattice_constants(scene.dim, scene.l0, config.re_factor)
+        self.materials = list(scene.materials)
+        self.material_names = tuple(m.name for m in self.materials)
+        self.material_index = {n: k for k, n in enumerate(self.material_names)}
+        self.wall_index = len(self.materials)
+        self.gravity = np.zeros(self.dim)
+        self.gravity[-1] = -scene.gravity
+        densities = {m.density for m in self.materials}
+        self.multi_density = len(densities) > 1
+        engine_terms = ["gravity", "collision", "free_surface", "ppe", "pressure_correction"]
+        if self.multi_density:
+            engine_terms.insert(3, "wall_density")
+        self.plan = build_plan(self.materials, self.dim, self.l0, engine_terms)
+        self.nu_max = max((float(m.values.get("kinematic_viscosity", 0.0)) for m in self.materials),
+                          default=0.0)
+        check_fixed_dt(config, self.lattice, scene.velocity_scale, self.nu_max,
+                       scene.velocity_scale_basis)
+        self.dt_viscous = viscous_dt_limit(self.lattice, self.nu_max)
+        # corrective matrix only where it is well conditioned: det(C) above 0.2^d (a particle with
+        # at least a quarter of its neighbourhood); C = I has det 1
+        self.det_min = 0.2 ** self.dim
+        self.speed_bound = config.speed_bound * scene.velocity_scale
+        self.collision_distance = np.array(
+            [m.values["collision_distance"] for m in self.materials] + [0.0])
+        self.restitution = np.array([m.values["restitution"] for m in self.materials] + [0.0])
+        self.ppe = PressureSolver(self.lattice.lap_coef, self.lattice.grad_coef, self.lattice.n0,
+                                  gamma=config.ppe_gamma, rtol=config.ppe_rtol,
+                                  compressibility=config.compressibility, method=config.ppe_method)
+        self.nl_old = NeighborList(self.lattice.re)
+        self.nl_new = NeighborList(self.lattice.re)
+        self.timers = StageTimer()
+        self.state = state if state is not None else self._initial_state()
+        if self.state.dt == 0.0:
+            self.state.dt = self._next_dt(0.0)
+        self.collisions = 0
+        self.ppe_iterations = 0
+        self.ppe_max_iterations = 0
+
+    # ------------------------------------------------------------------ set-up
+
+    def _initial_state(self) -> RunState:
+        sc = self.scene
+        xs, mats, kinds, groups = [], [], [], []
+        for b in sc.blocks:
+            xs.append(b.x)
+            mats.append(np.full(len(b.x), self.material_index[b.material], np.int32))
+            kinds.append(np.full(len(b.x), MATERIAL, np.int8))
+            groups.append(np.full(len(b.x), -1, np.int32))
+        for g, w in enumerate(sc.walls):
+            xs.append(w.x)
+            mats.append(np.full(len(w.x), self.wall_index, np.int32))
+            kinds.append(np.asarray(w.kind, np.int8))
+            groups.append(np.full(len(w.x), g, np.int32))
+        x = np.ascontiguousarray(np.concatenate(xs).astype(np.float64))
+        n = x.shape[0]
+        mat = np.concatenate(mats)
+        kind = np.concatenate(kinds)
+        dens = np.array([m.density for m in self.materials] + [max(m.density for m in self.materials)])
+        rho = dens[mat].astype(np.float64)
+        volume = self.l0 ** self.dim
+        inv_mass = np.where(kind == MATERIAL, 1.0 / (rho * volume), 0.0)
+        arrays = {
+            "id": np.arange(n, dtype=np.int64), "x": x, "v": np.zeros_like(x),
+            "p": np.zeros(n), "n": np.zeros(n), "rho": rho, "inv_mass": inv_mass,
+            "mat": mat, "kind": kind, "group": np.concatenate(groups),
+            "free_surface": np.zeros(n, np.bool_), "neighbor_count": np.zeros(n, np.int64),
+        }
+        for name, spec in self.plan.fields.items():
+            arrays[name] = spec.allocate(n, self.dim)
+        st = RunState(arrays)
+        # number density of the initial state, for the first frame
+        self.nl_new.build(x)
+        ops.number_density(self.nl_new.start, self.nl_new.w, arrays["n"])
+        arrays["neighbor_count"][:] = self.nl_new.count
+        st.ledger["initial_energy"] = self._energies(st)[0] + self._energies(st)[1]
+        return st
+
+    # ------------------------------------------------------------------ helpers
+
+    def _rows(self):
+        a = self.state.arrays
+        mat_rows = np.flatnonzero(a["kind"] == MATERIAL)
+        by_material = {name: mat_rows[a["mat"][mat_rows] == k]
+                       for k, name in enumerate(self.material_names)}
+        return mat_rows, by_material
+
+    def _energies(self, st: RunState | None = None):
+        a = (st or self.state).arrays
+        rows = np.flatnonzero(a["kind"] == MATERIAL)
+        ke = _kinetic_energy(rows, a["inv_mass"], a["v"])
+        m = 1.0 / a["inv_mass"][rows]
+        pe = float(np.sum(m * self.scene.gravity * a["x"][rows, -1]))
+        return float(ke), pe
+
+    def _next_dt(self, vmax: float) -> float:
+        if self.cfg.dt is not None:
+            return float(self.cfg.dt)
+        u = max(self.scene.velocity_scale, vmax)
+        return float(min(self.cfg.courant * self.l0 / u, self.dt_viscous))
+
+    def context(self, nbr, dt, acc, by_material) -> Context:
+        return Context(arrays={**self.state.arrays, "acc": acc}, fields=self.state.arrays, nbr=nbr,
+                       lattice=self.lattice, gravity=self.gravity, dt=dt, time=self.state.time,
+                       material_names=self.material_names, material_index_of=self.material_index,
+                       _indices=by_material,
+                       _tables={"__materials__": {m.name: m for m in self.materials}})
+
+    def _events(self) -> None:
+        st = self.state
+        for g, w in enumerate(self.scene.walls):
+            if w.remove_at is not None and g not in st.removed_groups and st.time >= w.remove_at - 1e-12:
+                st.keep(st.arrays["group"] != g)
+                st.removed_groups.append(g)
+
+    def solids(self):
+        return [s for g, w in enumerate(self.scene.walls) if g not in self.state.removed_groups
+                for s in w.solids]
+
+    # ------------------------------------------------------------------ the step
+
+    def step(self) -> None:
+        """Advance by one time step ``state.dt`` (see the module docstring)."""
+        backup = self.state.copy()
+        try:
+            self._step()
+        except SimulationUnstable:
+            self.state = backup
+            raise
+
+    def _step(self) -> None:
+        T = self.timers
+        st = self.state
+        dt = st.dt
+        with T("events"):
+            self._events()
+        # --- 1. cell sort and neighbours at x^n -------------------------------------------
+        with T("neighbours"):
+            st.permute(cell_sort_permutation(st.arrays["x"], self.lattice.re))
+            a = st.arrays
+            self.nl_old.build(a["x"])
+        mat_rows, by_material = self._rows()
+        x, v = a["x"], a["v"]
+        x_n = x.copy()
+        acc = np.zeros_like(v)
+        ctx = self.context(self.nl_old, dt, acc, by_material)
+        # --- 2. PREPARE and EXPLICIT terms, gravity, prediction ------------------------------
+        if self.plan.terms:
+            with T("prepare"):
+                ops.number_density(self.nl_old.start, self.nl_old.w, a["n"])
+                for pt in self.plan.stage(Stage.PREPARE):
+                    self._run_term(pt, ctx)
+            with T("explicit"):
+                for pt in self.plan.stage(Stage.EXPLICIT):
+                    before = acc.copy()
+                    self._run_term(pt, ctx)
+                    rows = by_material[pt.term.material]
+                    pt.work += _kinetic_work(rows, a["inv_mass"], v, before, acc, dt)
+        with T("predict"):
+            acc[mat_rows] += self.gravity
+            v[mat_rows] += dt * acc[mat_rows]
+            x[mat_rows] += dt * v[mat_rows]
+        # --- 3. neighbours at x*, collisions, number density, free surface ---------------------
+        with T("neighbours"):
+            self.nl_new.build(x)
+        with T("collision"):
+            nc, de = collide(x, v, a["inv_mass"], a["kind"], a["mat"], self.nl_new.start,
+                             self.nl_new.j, self.collision_distance, self.restitution, self.l0, dt)
+            self.collisions += nc
+            st.ledger["collisions"] = st.ledger.get("collisions", 0.0) - de
+        with T("number_density"):
+            nl = self.nl_new
+            ops.refresh_number_density(x, nl.start, nl.j, nl.w, nl.re2, a["n"])
+            a["neighbor_count"][:] = nl.count
+            if self.multi_density:
+                ops_rho = a["rho"].copy()
+                _wall_density(a["kind"], a["mat"], ops_rho, nl.start, nl.j, a["rho"])
+            ops.free_surface(a["n"], nl.count, a["kind"], self.cfg.beta(self.dim) * self.lattice.n0,
+                             self.cfg.surface_count_ratio * self.lattice.neighbor_count0,
+                             a["free_surface"])
+        # --- 4. one PPE for every material, pressure correction -------------------------------
+        res = self.ppe.solve(x, v, a["n"], a["rho"], a["kind"], a["free_surface"], nl, dt, a["p"])
+        T.add("ppe_assembly", res.t_assembly)
+        T.add("ppe_setup", res.t_setup)
+        T.add("ppe_solve", res.t_solve)
+        self.ppe_iterations += res.iterations
+        self.ppe_max_iterations = max(self.ppe_max_iterations, res.iterations)
+        with T("correction"):
+            ke0 = _kinetic_energy(mat_rows, a["inv_mass"], v)
+            acc[:] = 0.0
+            ops.pressure_acceleration(mat_rows, x, a["p"], a["rho"], a["kind"], a["free_surface"],
+                                      nl.start, nl.j, nl.w, self.lattice.grad_coef,
+                                      self.det_min, acc)
+            v[mat_rows] += dt * acc[mat_rows]
+            st.ledger["pressure"] = st.ledger.get("pressure", 0.0) + \
+                _kinetic_energy(mat_rows, a["inv_mass"], v) - ke0
+        # --- 5. CORRECT terms on u**, final positions ------------------------------------------
+        correct = self.plan.stage(Stage.CORRECT)
+        if correct:
+            with T("correct"):
+                ctx = self.context(nl, dt, acc, by_material)
+                for pt in correct:
+                    rows = by_material[pt.term.material]
+                    ke0 = _kinetic_energy(rows, a["inv_mass"], v)
+                    self._run_term(pt, ctx)
+                    pt.work += _kinetic_energy(rows, a["inv_mass"], v) - ke0
+        with T("update"):
+            x[mat_rows] = x_n[mat_rows] + dt * v[mat_rows]
+        # --- 6. detection -------------------------------------------------------------------
+        with T("detection"):
+            vmax = self._detect(mat_rows, res)
+        st.time += dt
+        st.step += 1
+        st.dt = self._next_dt(vmax)
+
+    def _run_term(self, pt, ctx) -> None:
+        t0 = time.perf_counter()
+        pt.term.run(ctx)
+        pt.calls += 1
+        pt.seconds += time.perf_counter() - t0
+
+    # ------------------------------------------------------------------ detection
+
+    def _detect(self, rows, res) -> float:
+        """Cheap checks every step; raise SimulationUnstable naming step, time, ids and limit."""
+        st = self.state
+        a = st.arrays
+        x, v, p = a["x"][rows], a["v"][rows], a["p"][rows]
+        ids = a["id"][rows]
+        t_end = st.time + st.dt
+        bad = ~(np.all(np.isfinite(x), axis=1) & np.all(np.isfinite(v), axis=1) & np.isfinite(p))
+        if bad.any():
+            raise SimulationUnstable("nan", st.step + 1, t_end, ids[bad], "finite x, u and p",
+                                     f"{int(bad.sum())} particles with NaN or Inf")
+        speed2 = np.einsum("ij,ij->i", v, v)
+        vmax = float(np.sqrt(speed2.max())) if speed2.size else 0.0
+        if vmax > self.speed_bound:
+            over = speed2 > self.speed_bound ** 2
+            raise SimulationUnstable(
+                "speed", st.step + 1, t_end, ids[over],
+                f"|u| <= {self.cfg.speed_bound:g} U = {self.speed_bound:.4g} m/s",
+                f"max speed {vmax:.4g} m/s")
+        lo, hi = self.scene.domain
+        out = np.any((x < lo) | (x > hi), axis=1)
+        if out.any():
+            raise SimulationUnstable("domain", st.step + 1, t_end, ids[out],
+                                     f"inside the domain {np.round(lo, 6).tolist()} .. "
+                                     f"{np.round(hi, 6).tolist()} m",
+                                     f"{int(out.sum())} particles left the domain")
+        margin = 0.5 * self.l0
+        for s_lo, s_hi in self.solids():
+            inside = np.all((x > s_lo + margin) & (x < s_hi - margin), axis=1)
+            if inside.any():
+                raise SimulationUnstable("wall", st.step + 1, t_end, ids[inside],
+                                         "no material particle deeper than l0/2 inside a wall",
+                                         f"{int(inside.sum())} particles went through a wall")
+        if not res.converged:
+            raise SimulationUnstable("ppe", st.step + 1, t_end, [],
+                                     f"relative residual <= {10 * self.ppe.rtol:.1e} within "
+                                     f"{self.ppe.maxiter} iterations",
+                                     f"PPE not converged: residual {res.residual:.3e} after "
+                                     f"{res.iterations} iterations ({res.unknowns} unknowns)")
+        return vmax
+
+    # ------------------------------------------------------------------ bookkeeping
+
+    def reset_counters(self) -> None:
+        for pt in self.plan.terms:
+            pt.calls, pt.seconds, pt.work = 0, 0.0, 0.0
+        self.timers.reset()
+        self.collisions = 0
+        self.ppe_iterations = 0
+        self.ppe_max_iterations = 0
+
+    def warmup(self) -> float:
+        """Compile every kernel by running one step on a copy; returns the seconds it took."""
+        t0 = time.perf_counter()
+        saved = self.state.copy()
+        try:
+            self.step()
+        except SimulationUnstable:
+            pass
+        self.state = saved
+        self.reset_counters()
+        return time.perf_counter() - t0
+
+    def energy_budget(self) -> dict:
+        ke, pe = self._energies()
+        led = self.state.ledger
+        e0 = led.get("initial_energy", 0.0)
+        terms = {f"{pt.term.key}[{pt.term.material}]": pt.work for pt in self.plan.terms}
+        budget = {"kinetic": ke, "potential": pe, "initial_total": e0,
+                  "collisions": led.get("collisions", 0.0), "pressure": led.get("pressure", 0.0),
+                  "terms": terms}
+        budget["unaccounted"] = (ke + pe - e0) - budget["collisions"] - budget["pressure"] - \
+            sum(terms.values())
+        budget["unit"] = "J/m" if self.dim == 2 else "J"
+        return budget

@@ -1,0 +1,218 @@
+"""The shared MPS particle-interaction models, as gather-form numba kernels.
+
+Every kernel takes ``dest`` (the particle indices whose row it writes) and the CSR neighbour list
+(``start``, ``nbr``, ``w``); it loops ``prange`` over ``dest`` and writes only row ``i``.
+
+Particle kinds: ``MATERIAL`` (fluid or grain), ``WALL`` (a wall particle that takes part in the
+PPE) and ``DUMMY`` (behind the wall layer, counts in the number density only; method.md
+section 2 "Walls").
+
+Models (method.md section 1; ``d`` the dimension, ``r_ij = x_j - x_i``):
+
+.. math::
+
+    n_i = \\sum_{j \\ne i} w_{ij}                                         \\quad\\text{(Eq. 5)}
+
+    \\langle \\nabla \\phi \\rangle_i = \\frac{d}{n_0} \\sum_j \\frac{\\phi_j - \\phi_i}{|r_{ij}|^2} r_{ij} w_{ij}
+
+    \\langle \\nabla^2 \\phi \\rangle_i = \\frac{2d}{\\lambda_0 n_0} \\sum_j (\\phi_j - \\phi_i) w_{ij}
+
+    \\langle \\nabla \\cdot u \\rangle_i = \\frac{d}{n_0} \\sum_j \\frac{(u_j - u_i) \\cdot r_{ij}}{|r_{ij}|^2} w_{ij}
+
+and the pressure gradient in the stabilised minimum-pressure form with the pair density of the
+variable-density PPE (method.md section 2 step 5; Koshizuka & Oka 1996):
+
+.. math::
+
+    \\left\\langle \\tfrac{1}{\\rho} \\nabla p \\right\\rangle_i = \\frac{d}{n_0} \\sum_j
+        \\frac{2}{\\rho_i + \\rho_j} \\frac{p_j - \\hat p_i}{|r_{ij}|^2} r_{ij} w_{ij},
+    \\qquad \\hat p_i = \\min(p_i, \\min_j p_j).
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from .kernel import weight_r2
+
+MATERIAL = 0
+WALL = 1
+DUMMY = 2
+
+
+@njit(cache=True, parallel=True)
+def refresh_number_density(x, start, nbr, w, re2, n_out):
+    """Recompute the pair weights at the current positions and the number density n_i (Eq. 5).
+
+    Used after the collision model has moved particles slightly since the list was built.
+    """
+    npart, dim = x.shape
+    for i in prange(npart):
+        s = 0.0
+        for k in range(start[i], start[i + 1]):
+            j = nbr[k]
+            r2 = 0.0
+            for ax in range(dim):
+                d = x[j, ax] - x[i, ax]
+                r2 += d * d
+            wij = weight_r2(r2, re2)
+            w[k] = wij
+            s += wij
+        n_out[i] = s
+
+
+@njit(cache=True, parallel=True)
+def number_density(start, w, n_out):
+    """n_i = sum_j w_ij over all neighbours (walls and dummies included)."""
+    for i in prange(n_out.shape[0]):
+        s = 0.0
+        for k in range(start[i], start[i + 1]):
+            s += w[k]
+        n_out[i] = s
+
+
+@njit(cache=True, parallel=True)
+def gradient(dest, x, phi, start, nbr, w, grad_coef, out):
+    """<grad phi>_i = d/n0 sum_j (phi_j - phi_i) r_ij / |r_ij|^2 w_ij, for scalar ``phi``."""
+    dim = x.shape[1]
+    for q in prange(dest.shape[0]):
+        i = dest[q]
+        for ax in range(dim):
+            out[i, ax] = 0.0
+        for k in range(start[i], start[i + 1]):
+            j = nbr[k]
+            r2 = 0.0
+            for ax in range(dim):
+                d = x[j, ax] - x[i, ax]
+                r2 += d * d
+            f = (phi[j] - phi[i]) / r2 * w[k]
+            for ax in range(dim):
+                out[i, ax] += f * (x[j, ax] - x[i, ax])
+        for ax in range(dim):
+            out[i, ax] *= grad_coef
+
+
+@njit(cache=True, parallel=True)
+def laplacian(dest, phi, start, nbr, w, lap_coef, out):
+    """<lap phi>_i = 2d/(lambda0 n0) sum_j (phi_j - phi_i) w_ij, for ``phi`` of shape (N, k)."""
+    ncomp = phi.shape[1]
+    for q in prange(dest.shape[0]):
+        i = dest[q]
+        for c in range(ncomp):
+            out[i, c] = 0.0
+        for k in range(start[i], start[i + 1]):
+            j = nbr[k]
+            for c in range(ncomp):
+                out[i, c] += (phi[j, c] - phi[i, c]) * w[k]
+        for c in range(ncomp):
+            out[i, c] *= lap_coef
+
+
+@njit(cache=True, parallel=True)
+def divergence(dest, x, u, kind, start, nbr, w, grad_coef, out):
+    """<div u>_i = d/n0 sum_j (u_j - u_i).r_ij / |r_ij|^2 w_ij, dummies excluded."""
+    dim = x.shape[1]
+    for q in prange(dest.shape[0]):
+        i = dest[q]
+        s = 0.0
+        for k in range(start[i], start[i + 1]):
+            j = nbr[k]
+            if kind[j] == DUMMY:
+                continue
+            r2 = 0.0
+            dot = 0.0
+            for ax in range(dim):
+                d = x[j, ax] - x[i, ax]
+                r2 += d * d
+                dot += (u[j, ax] - u[i, ax]) * d
+            s += dot / r2 * w[k]
+        out[i] = grad_coef * s
+
+
+@njit(cache=True, inline="always")
+def _solve_small(C, g, dim, det_min):
+    """Solve C y = g for a 2x2 or 3x3 moment matrix; leave g as it is when C is near-singular."""
+    if dim == 2:
+        det = C[0, 0] * C[1, 1] - C[0, 1] * C[1, 0]
+        if det < det_min:
+            return
+        g0 = (C[1, 1] * g[0] - C[0, 1] * g[1]) / det
+        g1 = (C[0, 0] * g[1] - C[1, 0] * g[0]) / det
+        g[0] = g0
+        g[1] = g1
+    else:
+        det = (C[0, 0] * (C[1, 1] * C[2, 2] - C[1, 2] * C[2, 1])
+               - C[0, 1] * (C[1, 0] * C[2, 2] - C[1, 2] * C[2, 0])
+               + C[0, 2] * (C[1, 0] * C[2, 1] - C[1, 1] * C[2, 0]))
+        if det < det_min:
+            return
+        y0 = (g[0] * (C[1, 1] * C[2, 2] - C[1, 2] * C[2, 1])
+              - C[0, 1] * (g[1] * C[2, 2] - C[1, 2] * g[2])
+              + C[0, 2] * (g[1] * C[2, 1] - C[1, 1] * g[2])) / det
+        y1 = (C[0, 0] * (g[1] * C[2, 2] - C[1, 2] * g[2])
+              - g[0] * (C[1, 0] * C[2, 2] - C[1, 2] * C[2, 0])
+              + C[0, 2] * (C[1, 0] * g[2] - g[1] * C[2, 0])) / det
+        y2 = (C[0, 0] * (C[1, 1] * g[2] - g[1] * C[2, 1])
+              - C[0, 1] * (C[1, 0] * g[2] - g[1] * C[2, 0])
+              + g[0] * (C[1, 0] * C[2, 1] - C[1, 1] * C[2, 0])) / det
+        g[0] = y0
+        g[1] = y1
+        g[2] = y2
+
+
+@njit(cache=True, parallel=True)
+def pressure_acceleration(dest, x, p, rho, kind, surface, start, nbr, w, grad_coef, det_min, out):
+    """-(1/rho) grad p in the minimum-pressure form with pair density 2/(rho_i + rho_j) [m/s^2].
+
+    Dummy particles take no part (they count in the number density only). On free-surface
+    particles, whose kernel is cut by the surface, the sum is multiplied by the inverse of the
+    moment matrix :math:`C_i = \frac{d}{n_0}\sum_j \frac{r_{ij} r_{ij}^T}{|r_{ij}|^2} w_{ij}`
+    (the corrective matrix of Khayyer & Gotoh 2011; ``C = I`` on a full lattice). Without it a
+    surface particle, missing the half of its neighbourhood above it, feels only about half of the
+    pressure gradient that holds it up, and the surface layer falls onto the one below.
+    """
+    dim = x.shape[1]
+    for q in prange(dest.shape[0]):
+        i = dest[q]
+        phat = p[i]
+        for k in range(start[i], start[i + 1]):
+            j = nbr[k]
+            if kind[j] != DUMMY and p[j] < phat:
+                phat = p[j]
+        g = np.zeros(dim)
+        C = np.zeros((dim, dim))
+        for k in range(start[i], start[i + 1]):
+            j = nbr[k]
+            if kind[j] == DUMMY:
+                continue
+            r2 = 0.0
+            for ax in range(dim):
+                d = x[j, ax] - x[i, ax]
+                r2 += d * d
+            f = 2.0 / (rho[i] + rho[j]) * (p[j] - phat) / r2 * w[k]
+            for ax in range(dim):
+                g[ax] += f * (x[j, ax] - x[i, ax])
+            if surface[i]:
+                for ax in range(dim):
+                    for bx in range(dim):
+                        C[ax, bx] += (x[j, ax] - x[i, ax]) * (x[j, bx] - x[i, bx]) / r2 * w[k]
+        for ax in range(dim):
+            g[ax] *= grad_coef
+        if surface[i]:
+            for ax in range(dim):
+                for bx in range(dim):
+                    C[ax, bx] *= grad_coef
+            _solve_small(C, g, dim, det_min)
+        for ax in range(dim):
+            out[i, ax] = -g[ax]
+
+
+@njit(cache=True, parallel=True)
+def free_surface(n, count, kind, n_threshold, count_threshold, out):
+    """Free-surface flag by two criteria combined with AND (Lee et al. 2011).
+
+    ``n_i < beta n0`` AND ``count_i < 0.85 N0``. Dummy particles are never in the PPE and are not
+    flagged.
+    """
+    for i in prange(n.shape[0]):
+        out[i] = kind[i] != DUMMY and n[i] < n_threshold and count[i] < count_threshold

@@ -1,0 +1,175 @@
+"""Declared parameters: name, unit, allowed range, type and help, checked on construction.
+
+Both material models and scenarios declare their parameters with :class:`Parameter`; a value that
+is of the wrong type or out of range raises :class:`~multiphase_mps.errors.InputError` naming the
+field and the allowed range, before any compute starts (HOOMD's ``ParameterDict`` idea).
+
+Scenario parameters are frozen dataclasses whose fields are made with :func:`param`; call
+:func:`check_dataclass` from ``__post_init__`` (the :class:`RunParams` base does it).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from .errors import InputError
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One declared parameter.
+
+    ``lo``/``hi`` bound the value (``lo_open``/``hi_open`` make a bound exclusive); ``choices``
+    lists the allowed values of a string or integer parameter; ``optional`` lets the value be
+    ``None`` (for example ``dt = None``: adaptive time step).
+    """
+
+    name: str
+    default: Any
+    unit: str = ""
+    doc: str = ""
+    type: type = float
+    lo: float | None = None
+    hi: float | None = None
+    lo_open: bool = False
+    hi_open: bool = False
+    choices: tuple | None = None
+    optional: bool = False
+
+    def allowed(self) -> str:
+        if self.choices is not None:
+            return "one of " + ", ".join(str(c) for c in self.choices)
+        if self.type is bool:
+            return "true or false"
+        if self.type is str:
+            return "a string"
+        lo = "-inf" if self.lo is None else f"{self.lo:g}"
+        hi = "inf" if self.hi is None else f"{self.hi:g}"
+        left = "(" if (self.lo_open or self.lo is None) else "["
+        right = ")" if (self.hi_open or self.hi is None) else "]"
+        unit = f" {self.unit}" if self.unit else ""
+        kind = "an integer" if self.type is int else "a number"
+        return f"{kind} in {left}{lo}, {hi}{right}{unit}"
+
+    def parse(self, text: str, field_name: str | None = None):
+        """Convert a command-line string to the declared type, then check it."""
+        name = field_name or self.name
+        t = text.strip()
+        if self.optional and t.lower() in ("none", "null", "auto", ""):
+            return None
+        try:
+            if self.type is bool:
+                if t.lower() in ("1", "true", "yes", "on"):
+                    value = True
+                elif t.lower() in ("0", "false", "no", "off"):
+                    value = False
+                else:
+                    raise ValueError
+            elif self.type is int:
+                value = int(t)
+            elif self.type is float:
+                value = float(t)
+            else:
+                value = t
+        except ValueError:
+            raise InputError(name, f"cannot read {text!r}: expected {self.allowed()}") from None
+        return self.check(value, name)
+
+    def check(self, value, field_name: str | None = None):
+        name = field_name or self.name
+        if value is None:
+            if self.optional:
+                return None
+            raise InputError(name, f"a value is required: {self.allowed()}")
+        if self.type is float:
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise InputError(name, f"got {value!r}: expected {self.allowed()}")
+            value = float(value)
+            if not math.isfinite(value):
+                raise InputError(name, f"got {value!r}: expected {self.allowed()}")
+        elif self.type is int:
+            if isinstance(value, bool) or not isinstance(value, int):
+                if isinstance(value, float) and value.is_integer():
+                    value = int(value)
+                else:
+                    raise InputError(name, f"got {value!r}: expected {self.allowed()}")
+        elif self.type is bool:
+            if not isinstance(value, bool):
+                raise InputError(name, f"got {value!r}: expected {self.allowed()}")
+        elif self.type is str and not isinstance(value, str):
+            raise InputError(name, f"got {value!r}: expected {self.allowed()}")
+        if self.choices is not None and value not in self.choices:
+            raise InputError(name, f"got {value!r}: expected {self.allowed()}")
+        if self.type in (int, float):
+            bad = (self.lo is not None and (value < self.lo or (self.lo_open and value == self.lo))) or \
+                  (self.hi is not None and (value > self.hi or (self.hi_open and value == self.hi)))
+            if bad:
+                raise InputError(name, f"got {value:g}: expected {self.allowed()}")
+        return value
+
+    def describe(self) -> dict:
+        return {"default": self.default, "unit": self.unit, "allowed": self.allowed(), "doc": self.doc}
+
+
+def param(default, unit: str = "", doc: str = "", **spec) -> Any:
+    """A dataclass field carrying a :class:`Parameter` in its metadata."""
+    if "type" not in spec:
+        spec["type"] = type(default) if default is not None else float
+    return field(default=default, metadata={"parameter": (unit, doc, spec)})
+
+
+def parameters_of(cls) -> dict[str, Parameter]:
+    """The declared parameters of a params dataclass, by name, in declaration order."""
+    out = {}
+    for f in dataclasses.fields(cls):
+        meta = f.metadata.get("parameter")
+        if meta is None:
+            continue
+        unit, doc, spec = meta
+        out[f.name] = Parameter(name=f.name, default=f.default, unit=unit, doc=doc, **spec)
+    return out
+
+
+def check_dataclass(obj) -> None:
+    for name, p in parameters_of(type(obj)).items():
+        object.__setattr__(obj, name, p.check(getattr(obj, name)))
+
+
+def from_overrides(cls, overrides: dict[str, str]):
+    """Build a params dataclass from ``--set NAME=VALUE`` strings; unknown names are errors."""
+    spec = parameters_of(cls)
+    values = {}
+    for name, text in overrides.items():
+        if name not in spec:
+            known = ", ".join(spec)
+            raise InputError(name, f"unknown parameter; this scenario has: {known}")
+        values[name] = spec[name].parse(text)
+    return cls(**values)
+
+
+@dataclass(frozen=True)
+class RunParams:
+    """Parameters every scenario has: resolution, time, output and solver settings."""
+
+    dim: int = param(2, "", "space dimension", choices=(2, 3))
+    l0: float = param(0.01, "m", "initial particle spacing", lo=0.0, lo_open=True, hi=1.0)
+    end_time: float = param(1.0, "s", "simulated time", lo=0.0, lo_open=True, hi=1e5)
+    frame_dt: float = param(0.05, "s", "interval between output frames", lo=0.0, lo_open=True,
+                            hi=1e5)
+    dt: float = param(None, "s", "fixed time step (none: adaptive from the Courant limit)",
+                      lo=0.0, lo_open=True, hi=1.0, optional=True, type=float)
+    courant: float = param(0.2, "", "Courant number C of the adaptive step dt = C l0 / U",
+                           lo=0.0, lo_open=True, hi=1.0)
+    ppe_rtol: float = param(1e-8, "", "relative residual at which the PPE solve stops",
+                            lo=1e-14, hi=1e-2)
+    ppe_gamma: float = param(0.01, "",
+                             "weight of the density-deviation source in the mixed PPE source",
+                             lo=0.0, hi=1.0)
+    jitter: float = param(0.0, "l0", "random displacement of the initial lattice (max, per axis)",
+                          lo=0.0, hi=0.2)
+    seed: int = param(0, "", "random seed of the jitter", lo=0, hi=2**31 - 1)
+
+    def __post_init__(self):
+        check_dataclass(self)

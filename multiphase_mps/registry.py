@@ -1,0 +1,175 @@
+"""String-keyed registries of material models, material definitions and scenarios.
+
+- Material **models** are classes registered under the entry-point group
+  ``multiphase_mps.materials`` (the project registers its own ``fluid`` model there too, so the
+  plugin path is exercised on every install), or in code with :func:`register_material`. They are
+  discovered lazily, on first use. A key provided twice is an error naming both providers.
+- Material **definitions** are TOML files (``materials/*.toml`` in the package ``mps_materials``,
+  every ``*.toml`` in the folders of ``MPS_MATERIALS_PATH``, or a path given directly); each names
+  a model and gives its parameters with units.
+- **Scenarios** are modules registered under ``multiphase_mps.scenarios``.
+"""
+from __future__ import annotations
+
+import importlib
+import importlib.metadata as md
+import importlib.resources
+import os
+import tomllib
+from pathlib import Path
+
+from .errors import InputError
+from .material import MaterialModel
+
+MODEL_GROUP = "multiphase_mps.materials"
+SCENARIO_GROUP = "multiphase_mps.scenarios"
+
+_models: dict[str, tuple[type[MaterialModel], str]] | None = None
+_code_models: dict[str, tuple[type[MaterialModel], str]] = {}
+
+
+def register_material(cls: type[MaterialModel], provider: str = "code") -> type[MaterialModel]:
+    """Register a material model class in code (usable as a decorator)."""
+    key = cls.model
+    if not key:
+        raise InputError("model", f"{cls.__name__} declares no model name")
+    prior = _code_models.get(key) or (_models or {}).get(key)
+    if prior is not None and prior[0] is not cls:
+        raise InputError("model", f"model {key!r} is provided twice: by {prior[1]} and by {provider}")
+    _code_models[key] = (cls, provider)
+    if _models is not None:
+        _models[key] = (cls, provider)
+    return cls
+
+
+def reset() -> None:
+    """Forget discovered entry points (tests that install a plugin on the fly call this)."""
+    global _models
+    _models = None
+
+
+def models() -> dict[str, tuple[type[MaterialModel], str]]:
+    global _models
+    if _models is None:
+        found: dict[str, tuple[type[MaterialModel], str]] = {}
+        for ep in md.entry_points(group=MODEL_GROUP):
+            provider = f"{ep.dist.name if ep.dist else '?'} ({ep.value})"
+            if ep.name in found and found[ep.name][1] != provider:
+                raise InputError("model", f"model {ep.name!r} is provided twice: by "
+                                          f"{found[ep.name][1]} and by {provider}")
+            try:
+                cls = ep.load()
+            except Exception as exc:  # a broken plugin names itself, it does not crash the CLI
+                raise InputError("model", f"plugin {provider} failed to load: {exc}") from None
+            if not (isinstance(cls, type) and issubclass(cls, MaterialModel)):
+                raise InputError("model", f"plugin {provider} is not a MaterialModel subclass")
+            if cls.model != ep.name:
+                raise InputError("model", f"plugin {provider} is registered as {ep.name!r} but "
+                                          f"declares model {cls.model!r}")
+            found[ep.name] = (cls, provider)
+        for key, val in _code_models.items():
+            if key in found and found[key][0] is not val[0]:
+                raise InputError("model", f"model {key!r} is provided twice: by {found[key][1]} "
+                                          f"and by {val[1]}")
+            found[key] = val
+        _models = found
+    return _models
+
+
+def model(name: str) -> type[MaterialModel]:
+    table = models()
+    if name not in table:
+        raise InputError("model", f"unknown material model {name!r}; known: {', '.join(sorted(table))}")
+    return table[name][0]
+
+
+# ---------------------------------------------------------------------------- definitions
+
+def _definition_dirs() -> list[Path]:
+    dirs = [Path(str(importlib.resources.files("mps_materials")))]
+    for part in os.environ.get("MPS_MATERIALS_PATH", "").split(os.pathsep):
+        if part:
+            dirs.append(Path(part))
+    return dirs
+
+
+def definition_files() -> dict[str, Path]:
+    """Material name -> TOML file, over all definition folders (later folders may not shadow)."""
+    out: dict[str, Path] = {}
+    for d in _definition_dirs():
+        if not d.is_dir():
+            continue
+        for f in sorted(d.glob("*.toml")):
+            if f.stem in out:
+                raise InputError("material", f"material {f.stem!r} is defined twice: {out[f.stem]} and {f}")
+            out[f.stem] = f
+    return out
+
+
+def read_definition(path: Path) -> dict:
+    """Parse one TOML material definition into {name, model, description, values}."""
+    field = f"material file {path}"
+    try:
+        data = tomllib.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise InputError("material", f"no such material file: {path}") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(field, f"not valid TOML: {exc}") from None
+    if not isinstance(data.get("model"), str):
+        raise InputError(f"{field}: model", "a model name is required, e.g. model = \"fluid\"")
+    cls = model(data["model"])
+    units = {p.name: p.unit for p in cls.all_parameters()}
+    raw = data.get("parameters", {})
+    if not isinstance(raw, dict):
+        raise InputError(f"{field}: parameters", "must be a table of name = value or {value, unit}")
+    values = {}
+    for key, val in raw.items():
+        if isinstance(val, dict):
+            if "value" not in val:
+                raise InputError(f"{field}: parameters.{key}", "a table needs a 'value'")
+            unit = val.get("unit", units.get(key, ""))
+            if key in units and unit != units[key]:
+                raise InputError(f"{field}: parameters.{key}",
+                                 f"unit {unit!r} is not the declared unit {units[key]!r}")
+            val = val["value"]
+        values[key] = val
+    name = data.get("name", Path(path).stem)
+    return {"name": name, "model": data["model"], "description": data.get("description", ""),
+            "values": values, "path": str(path)}
+
+
+def load_material(spec: str, overrides: dict | None = None, name: str | None = None) -> MaterialModel:
+    """Make a scene material from a definition name (``water``) or a TOML path, plus overrides."""
+    if spec.endswith(".toml") or os.sep in spec:
+        path = Path(spec)
+    else:
+        files = definition_files()
+        if spec not in files:
+            raise InputError("material", f"unknown material {spec!r}; known: {', '.join(sorted(files))}")
+        path = files[spec]
+    d = read_definition(path)
+    values = dict(d["values"])
+    values.update(overrides or {})
+    return model(d["model"])(name or d["name"], values, source=d["path"])
+
+
+def materials_catalogue() -> list[dict]:
+    rows = []
+    for mname, path in sorted(definition_files().items()):
+        d = read_definition(path)
+        rows.append({"name": mname, "model": d["model"], "description": d["description"],
+                     "path": str(path)})
+    return rows
+
+
+# ---------------------------------------------------------------------------- scenarios
+
+def scenarios() -> dict[str, md.EntryPoint]:
+    return {ep.name: ep for ep in md.entry_points(group=SCENARIO_GROUP)}
+
+
+def scenario(name: str):
+    table = scenarios()
+    if name not in table:
+        raise InputError("scenario", f"unknown scenario {name!r}; known: {', '.join(sorted(table))}")
+    return importlib.import_module(table[name].value)

@@ -1,0 +1,95 @@
+"""Off-screen PNG snapshots of a run's frames with pyvista.
+
+Rendering runs in a child process (``python -m multiphase_mps.render RUN_DIR ...``): a machine
+without an OpenGL stack segfaults at the first render instead of raising
+(``shared/spec/ecosystem.md`` section 1), and a crash there must not take the run with it.
+"""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+
+def render_frames(run_dir: Path, times: list[float] | None = None, color_by: str = "material") -> list[Path]:
+    """Render the frames nearest to ``times`` (all frames if None) to ``run_dir/snapshots``."""
+    os.environ.setdefault("PYVISTA_OFF_SCREEN", "true")
+    os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
+    import pyvista as pv
+
+    from .output import read_frame, read_pvd
+
+    run_dir = Path(run_dir)
+    frames = read_pvd(run_dir)
+    if times:
+        ft = np.array([t for t, _ in frames])
+        chosen = sorted({int(np.argmin(np.abs(ft - t))) for t in times})
+    else:
+        chosen = list(range(len(frames)))
+    snap = run_dir / "snapshots"
+    snap.mkdir(exist_ok=True)
+    summary = json.loads((run_dir / "summary.json").read_text())
+    dim = summary.get("dim", 2)
+    out = []
+    for k in chosen:
+        t, path = frames[k]
+        f = read_frame(path)
+        pts = f["points"]
+        p = pv.Plotter(off_screen=True, window_size=(1000, 700))
+        wall = f["is_boundary"] == 1
+        if wall.any():
+            p.add_points(pts[wall], color="0.55", point_size=3, render_points_as_spheres=False)
+        mat = ~wall
+        if mat.any():
+            scal = f[color_by][mat] if color_by != "speed" else np.linalg.norm(f["velocity"][mat], axis=1)
+            p.add_points(pv.PolyData(pts[mat]), scalars=scal.astype(float), cmap="viridis",
+                         point_size=5, render_points_as_spheres=True,
+                         scalar_bar_args={"title": color_by})
+        p.add_text(f"{summary.get('scenario', '')}  t = {t:.3f} s", font_size=12)
+        if dim == 2:
+            p.view_xz()
+        else:
+            p.view_isometric()
+        name = snap / f"snapshot_{k:05d}_t{t:.3f}.png"
+        p.screenshot(str(name))
+        p.close()
+        out.append(name)
+    return out
+
+
+def render_in_subprocess(run_dir: Path, times: list[float] | None, timeout: float = 600) -> tuple[bool, str]:
+    """Render in a child process; returns (ok, message)."""
+    args = [sys.executable, "-m", "multiphase_mps.render", str(run_dir)]
+    if times:
+        args += ["--times", ",".join(f"{t:g}" for t in times)]
+    try:
+        r = subprocess.run(args, capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return False, "rendering timed out"
+    if r.returncode != 0:
+        tail = (r.stderr or r.stdout).strip().splitlines()[-1:] or [f"exit code {r.returncode}"]
+        return False, f"rendering failed (exit {r.returncode}): {tail[0]}; off-screen OpenGL needs " \
+                      "libEGL/libGL (apt-get install libegl1 libgl1)"
+    return True, r.stdout.strip()
+
+
+def main(argv=None) -> int:
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("run_dir")
+    ap.add_argument("--times", default="")
+    ap.add_argument("--color-by", default="material")
+    a = ap.parse_args(argv)
+    times = [float(t) for t in a.times.split(",") if t] or None
+    paths = render_frames(Path(a.run_dir), times, a.color_by)
+    print(f"{len(paths)} snapshots in {Path(a.run_dir) / 'snapshots'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,129 @@
+"""Scene declaration: materials, particle blocks, walls, gravity, domain; validated on build.
+
+A scenario's ``build_scene(params)`` returns a :class:`Scene`. :meth:`Scene.validate` checks it
+before any compute starts: materials present and unique, blocks not empty, every material particle
+inside the domain and outside every solid wall, no two particles on top of each other.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from .errors import InputError
+from .material import MaterialModel
+from .neighbors import NeighborList
+
+
+@dataclass
+class ParticleBlock:
+    """Material particles (positions, shape (n, dim)) of one scene material."""
+
+    material: str
+    x: np.ndarray
+    label: str = ""
+
+
+@dataclass
+class WallBlock:
+    """Wall and dummy particles of one rigid wall; ``remove_at`` [s] removes it (a gate)."""
+
+    name: str
+    x: np.ndarray
+    kind: np.ndarray
+    solids: list = field(default_factory=list)
+    remove_at: float | None = None
+
+
+@dataclass
+class Probe:
+    """A diagnostic sampled every ``every`` seconds: ``fn(view) -> float`` (vectorised NumPy)."""
+
+    name: str
+    fn: Callable
+    every: float = 0.0
+
+
+@dataclass
+class Scene:
+    """Everything a run needs besides the solver settings.
+
+    Attributes
+    ----------
+    velocity_scale : float
+        The a-priori velocity scale U [m/s] (``sqrt(2 g H)``, H the largest fall or column height;
+        method.md section 2 "Time step"); it sets the up-front time-step check and the blow-up
+        bound.
+    """
+
+    name: str
+    dim: int
+    l0: float
+    materials: list[MaterialModel]
+    blocks: list[ParticleBlock]
+    walls: list[WallBlock]
+    domain: tuple[np.ndarray, np.ndarray]
+    velocity_scale: float
+    velocity_scale_basis: str = ""
+    gravity: float = 9.81
+    probes: list[Probe] = field(default_factory=list)
+    info: dict = field(default_factory=dict)
+
+    def material(self, name: str) -> MaterialModel:
+        for m in self.materials:
+            if m.name == name:
+                return m
+        raise KeyError(name)
+
+    def validate(self) -> None:
+        names = [m.name for m in self.materials]
+        if not self.materials:
+            raise InputError("materials", "a scene needs at least one material")
+        if len(set(names)) != len(names):
+            raise InputError("materials", f"material names must be unique, got {names}")
+        if not (isinstance(self.l0, float) and self.l0 > 0 and math.isfinite(self.l0)):
+            raise InputError("l0", f"got {self.l0!r}: expected a number in (0, 1] m")
+        if not self.blocks or sum(len(b.x) for b in self.blocks) == 0:
+            raise InputError("geometry", "the scene holds no material particles (empty geometry)")
+        lo, hi = (np.asarray(a, float) for a in self.domain)
+        for b in self.blocks:
+            if b.material not in names:
+                raise InputError("material", f"block {b.label or b.material!r} uses unknown material "
+                                             f"{b.material!r}; scene materials: {', '.join(names)}")
+            if b.x.ndim != 2 or b.x.shape[1] != self.dim:
+                raise InputError("geometry", f"block {b.label or b.material!r} has positions of shape "
+                                             f"{b.x.shape}, expected (n, {self.dim})")
+            if len(b.x) == 0:
+                raise InputError("geometry", f"block {b.label or b.material!r} is empty")
+            if not np.all(np.isfinite(b.x)):
+                raise InputError("geometry", f"block {b.label or b.material!r} has non-finite positions")
+            out = np.any((b.x < lo) | (b.x > hi), axis=1)
+            if out.any():
+                k = int(np.argmax(out))
+                raise InputError("geometry", f"particle at {b.x[k].tolist()} of block "
+                                 f"{b.label or b.material!r} is outside the domain "
+                                 f"{lo.tolist()} .. {hi.tolist()} (outside the tank)")
+            for w in self.walls:
+                for s_lo, s_hi in w.solids:
+                    inside = np.all((b.x > s_lo) & (b.x < s_hi), axis=1)
+                    if inside.any():
+                        k = int(np.argmax(inside))
+                        raise InputError("geometry", f"particle at {b.x[k].tolist()} of block "
+                                         f"{b.label or b.material!r} is inside wall {w.name!r}")
+        if not (self.velocity_scale > 0 and math.isfinite(self.velocity_scale)):
+            raise InputError("velocity_scale", "the a-priori velocity scale must be positive")
+        self._check_overlap()
+
+    def _check_overlap(self) -> None:
+        """No two particles closer than l0/2 (overlapping blocks or walls)."""
+        xs = [b.x for b in self.blocks] + [w.x for w in self.walls]
+        x = np.ascontiguousarray(np.concatenate(xs, axis=0))
+        nl = NeighborList(0.5 * self.l0)
+        nl.build(x)
+        if nl.n_pairs:
+            i = int(np.argmax(nl.count > 0))
+            j = int(nl.j[nl.start[i]])
+            raise InputError("geometry", f"overlapping geometry: particles at {x[i].tolist()} and "
+                                         f"{x[j].tolist()} are closer than l0/2")

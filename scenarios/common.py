@@ -1,0 +1,49 @@
+"""Helpers shared by the scenario scripts: tanks, material selection, resolution checks."""
+from __future__ import annotations
+
+import math
+import sys
+
+import numpy as np
+
+from multiphase_mps import InputError, WallBlock, load_material
+from multiphase_mps.geometry import WALL_LAYERS, open_tank, tank_solids
+
+
+def tank_walls(lo, hi, l0: float, name: str = "tank") -> WallBlock:
+    """An open tank (no lid) whose inner faces are the box [lo, hi]."""
+    x, kind = open_tank(lo, hi, l0)
+    return WallBlock(name, x, kind, solids=tank_solids(lo, hi, l0))
+
+
+def domain_around(lo, hi, l0: float, headroom: float) -> tuple[np.ndarray, np.ndarray]:
+    """The tank with its wall layers, extended upwards by ``headroom`` [m] for splashes."""
+    lo = np.asarray(lo, float) - (WALL_LAYERS + 1) * l0
+    hi = np.asarray(hi, float) + (WALL_LAYERS + 1) * l0
+    hi[-1] += headroom
+    return lo, hi
+
+
+def require_resolution(l0: float, length: float, what: str, minimum: int = 8) -> None:
+    """Refuse an l0 that puts fewer than ``minimum`` particles across ``length``."""
+    if length / l0 < minimum - 1e-9:
+        raise InputError("l0", f"got {l0:g} m, too coarse for the geometry: allowed (0, "
+                               f"{length / minimum:.4g}] m (at least {minimum} particles across the "
+                               f"{length:g} m {what})")
+
+
+def material(name: str, overrides: dict | None = None):
+    """A scene material from a definition name or TOML path (errors name the ``material`` field)."""
+    return load_material(name, overrides)
+
+
+def fall_velocity(height: float, g: float = 9.81) -> float:
+    """The a-priori velocity scale U = sqrt(2 g H) of method.md section 2."""
+    return math.sqrt(2.0 * g * height)
+
+
+def script_main(scenario: str) -> None:
+    """``python scenarios/NAME.py [--set ...]`` behaves as ``mps run NAME [--set ...]``."""
+    from multiphase_mps.cli import main
+
+    sys.exit(main(["run", scenario] + sys.argv[1:]))

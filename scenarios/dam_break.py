@@ -1,0 +1,114 @@
+"""Dam break: a water column collapses in an open tank (the paper's Fig. 2 and 3).
+
+Setup (paper section 3; method.md section 4): tank 0.6 m long x 0.6 m high, no lid; a column
+0.15 m wide x 0.3 m high against the left wall, held by a gate removed at t = 0 (an instant
+release). At the default l0 = 0.15/46 m (3.26 mm) the column holds 46 x 92 = 4,232 particles
+(the paper: about 4,300). In 3D (``--set dim=3``) the tank and column are ``depth`` deep.
+
+Reference: the surge front Z = x_front / a against T = t sqrt(2 g / a) (a = column width) of the
+original MPS simulation (Koshizuka & Oka 1996) and of the experiment of Martin & Moyce (1952); the
+RMS differences over T <= 2.8 go into the summary metrics. Snapshots at 0.1, 0.2, 0.3, 0.4 s and
+the end (``--plot``).
+
+Runtime: about a minute on 2 cores for the default 1 s; the paper's 10 s is ``--set end_time=10``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from multiphase_mps import InputError, ParticleBlock, Probe, RunParams, Scene, WallBlock, param
+from multiphase_mps.analysis import front_rms, reference_front, surge_front
+from multiphase_mps.geometry import block, jitter, plate
+
+from .common import domain_around, fall_velocity, material, require_resolution, script_main, tank_walls
+
+NAME = "dam_break"
+DESCRIPTION = "a water column collapses in an open tank; surge front against Koshizuka-Oka and Martin-Moyce"
+SNAPSHOT_TIMES = (0.1, 0.2, 0.3, 0.4)
+
+
+@dataclass(frozen=True)
+class Params(RunParams):
+    l0: float = param(0.15 / 46, "m", "initial particle spacing", lo=0.0, lo_open=True, hi=1.0)
+    end_time: float = param(1.0, "s", "simulated time", lo=0.0, lo_open=True, hi=1e5)
+    frame_dt: float = param(0.02, "s", "interval between output frames", lo=0.0, lo_open=True, hi=1e5)
+    tank_length: float = param(0.6, "m", "inner length of the tank", lo=0.0, lo_open=True, hi=100.0)
+    tank_height: float = param(0.6, "m", "height of the tank walls", lo=0.0, lo_open=True, hi=100.0)
+    column_width: float = param(0.15, "m", "width a of the column", lo=0.0, lo_open=True, hi=100.0)
+    column_height: float = param(0.3, "m", "height of the column", lo=0.0, lo_open=True, hi=100.0)
+    depth: float = param(0.15, "m", "depth of tank and column (3D only)", lo=0.0, lo_open=True, hi=100.0)
+    material: str = param("water", "", "material of the column (a name from `mps list`)")
+
+    def __post_init__(self):
+        super().__post_init__()
+        if self.column_width >= self.tank_length:
+            raise InputError("column_width", f"got {self.column_width:g} m: allowed (0, "
+                             f"{self.tank_length:g}) m (the column must fit in the tank)")
+        if self.column_height > self.tank_height:
+            raise InputError("column_height", f"got {self.column_height:g} m: allowed (0, "
+                             f"{self.tank_height:g}] m (the column must fit in the tank)")
+
+
+def build_scene(p: Params) -> Scene:
+    require_resolution(p.l0, min(p.column_width, p.column_height), "column")
+    dim = p.dim
+    if dim == 3:
+        require_resolution(p.l0, p.depth, "tank depth")
+    lo = np.zeros(dim)
+    hi = np.array([p.tank_length] + ([p.depth] if dim == 3 else []) + [p.tank_height])
+    col_hi = hi.copy()
+    col_hi[0] = p.column_width
+    col_hi[-1] = p.column_height
+    x = jitter(block(lo, col_hi, p.l0), p.jitter * p.l0, p.seed)
+    mat = material(p.material)
+    # the gate: a plate on the column's right face, up to a little above the column, removed at t=0
+    g_lo, g_hi = lo.copy(), hi.copy()
+    g_hi[-1] = min(p.column_height + 3 * p.l0, p.tank_height)
+    gx, gkind, gbox = plate(0, p.column_width, +1, g_lo, g_hi, p.l0)
+    gate = WallBlock("gate", gx, gkind, solids=[gbox], remove_at=0.0)
+    tank = tank_walls(lo, hi, p.l0)
+    l0 = p.l0
+    a = p.column_width
+
+    def front(sim):
+        arr = sim.state.arrays
+        return surge_front(arr["x"], arr["kind"], arr["neighbor_count"], l0,
+                           sim.lattice.neighbor_count0)
+
+    return Scene(
+        name=NAME, dim=dim, l0=p.l0, materials=[mat],
+        blocks=[ParticleBlock(mat.name, x, "column")],
+        walls=[tank, gate],
+        domain=domain_around(lo, hi, p.l0, headroom=p.tank_height),
+        velocity_scale=fall_velocity(p.column_height),
+        velocity_scale_basis=f"sqrt(2 g H), H = column height {p.column_height:g} m",
+        probes=[Probe("front", front, every=0.0)],
+        info={"column_width": a, "tank_length": p.tank_length, "column_cells": [int(round(c)) for c in (col_hi - lo) / l0]},
+    )
+
+
+def postprocess(result) -> dict:
+    sim = result.sim
+    a = sim.scene.info["column_width"]
+    t, xf = result.probes["front"]
+    T = t * np.sqrt(2.0 * sim.scene.gravity / a)
+    Z = xf / a
+    metrics = {"front": {"t": t.tolist(), "x": xf.tolist(), "T": T.tolist(), "Z": Z.tolist(),
+                         "definition": "largest x of material particles within 2 l0 of the floor "
+                                       "with at least half the interior neighbour count"},
+               "column_width": a}
+    for key, name in (("ko_mps", "rms_Z_vs_koshizuka_oka_mps"),
+                      ("martin_moyce", "rms_Z_vs_martin_moyce"),
+                      ("ko_experiment", "rms_Z_vs_koshizuka_oka_experiment")):
+        Tr, Zr = reference_front(key)
+        metrics[name] = front_rms(T, Z, Tr, Zr, T_max=2.8)
+    metrics["T_range"] = [float(T.min()), float(T.max())] if T.size else []
+    reach = np.flatnonzero(xf >= sim.scene.info.get("tank_length", 0.6) - 2 * sim.l0)
+    metrics["time_to_far_wall"] = float(t[reach[0]]) if reach.size else None
+    return metrics
+
+
+if __name__ == "__main__":
+    script_main(NAME)

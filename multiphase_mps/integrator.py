@@ -109,9 +109,6 @@ class Simulation:
         check_fixed_dt(config, self.lattice, scene.velocity_scale, self.nu_max,
                        scene.velocity_scale_basis)
         self.dt_viscous = viscous_dt_limit(self.lattice, self.nu_max)
-        # corrective matrix only where it is well conditioned: det(C) above 0.2^d (a particle with
-        # at least a quarter of its neighbourhood); C = I has det 1
-        self.det_min = 0.2 ** self.dim
         self.speed_bound = config.speed_bound * scene.velocity_scale
         self.collision_distance = np.array(
             [m.values["collision_distance"] for m in self.materials] + [0.0])
@@ -280,9 +277,8 @@ class Simulation:
         with T("correction"):
             ke0 = _kinetic_energy(mat_rows, a["inv_mass"], v)
             acc[:] = 0.0
-            ops.pressure_acceleration(mat_rows, x, a["p"], a["rho"], a["kind"], a["free_surface"],
-                                      nl.start, nl.j, nl.w, self.lattice.grad_coef,
-                                      self.det_min, acc)
+            ops.pressure_acceleration(mat_rows, x, a["p"], a["rho"], a["kind"], nl.start, nl.j,
+                                      nl.w, self.lattice.grad_coef, acc)
             v[mat_rows] += dt * acc[mat_rows]
             st.ledger["pressure"] = st.ledger.get("pressure", 0.0) + \
                 _kinetic_energy(mat_rows, a["inv_mass"], v) - ke0

@@ -129,47 +129,11 @@ def divergence(dest, x, u, kind, start, nbr, w, grad_coef, out):
         out[i] = grad_coef * s
 
 
-@njit(cache=True, inline="always")
-def _solve_small(C, g, dim, det_min):
-    """Solve C y = g for a 2x2 or 3x3 moment matrix; leave g as it is when C is near-singular."""
-    if dim == 2:
-        det = C[0, 0] * C[1, 1] - C[0, 1] * C[1, 0]
-        if det < det_min:
-            return
-        g0 = (C[1, 1] * g[0] - C[0, 1] * g[1]) / det
-        g1 = (C[0, 0] * g[1] - C[1, 0] * g[0]) / det
-        g[0] = g0
-        g[1] = g1
-    else:
-        det = (C[0, 0] * (C[1, 1] * C[2, 2] - C[1, 2] * C[2, 1])
-               - C[0, 1] * (C[1, 0] * C[2, 2] - C[1, 2] * C[2, 0])
-               + C[0, 2] * (C[1, 0] * C[2, 1] - C[1, 1] * C[2, 0]))
-        if det < det_min:
-            return
-        y0 = (g[0] * (C[1, 1] * C[2, 2] - C[1, 2] * C[2, 1])
-              - C[0, 1] * (g[1] * C[2, 2] - C[1, 2] * g[2])
-              + C[0, 2] * (g[1] * C[2, 1] - C[1, 1] * g[2])) / det
-        y1 = (C[0, 0] * (g[1] * C[2, 2] - C[1, 2] * g[2])
-              - g[0] * (C[1, 0] * C[2, 2] - C[1, 2] * C[2, 0])
-              + C[0, 2] * (C[1, 0] * g[2] - g[1] * C[2, 0])) / det
-        y2 = (C[0, 0] * (C[1, 1] * g[2] - g[1] * C[2, 1])
-              - C[0, 1] * (C[1, 0] * g[2] - g[1] * C[2, 0])
-              + g[0] * (C[1, 0] * C[2, 1] - C[1, 1] * C[2, 0])) / det
-        g[0] = y0
-        g[1] = y1
-        g[2] = y2
-
-
 @njit(cache=True, parallel=True)
-def pressure_acceleration(dest, x, p, rho, kind, surface, start, nbr, w, grad_coef, det_min, out):
+def pressure_acceleration(dest, x, p, rho, kind, start, nbr, w, grad_coef, out):
     """-(1/rho) grad p in the minimum-pressure form with pair density 2/(rho_i + rho_j) [m/s^2].
 
-    Dummy particles take no part (they count in the number density only). On free-surface
-    particles, whose kernel is cut by the surface, the sum is multiplied by the inverse of the
-    moment matrix :math:`C_i = \frac{d}{n_0}\sum_j \frac{r_{ij} r_{ij}^T}{|r_{ij}|^2} w_{ij}`
-    (the corrective matrix of Khayyer & Gotoh 2011; ``C = I`` on a full lattice). Without it a
-    surface particle, missing the half of its neighbourhood above it, feels only about half of the
-    pressure gradient that holds it up, and the surface layer falls onto the one below.
+    Dummy particles take no part (they count in the number density only).
     """
     dim = x.shape[1]
     for q in prange(dest.shape[0]):
@@ -179,8 +143,8 @@ def pressure_acceleration(dest, x, p, rho, kind, surface, start, nbr, w, grad_co
             j = nbr[k]
             if kind[j] != DUMMY and p[j] < phat:
                 phat = p[j]
-        g = np.zeros(dim)
-        C = np.zeros((dim, dim))
+        for ax in range(dim):
+            out[i, ax] = 0.0
         for k in range(start[i], start[i + 1]):
             j = nbr[k]
             if kind[j] == DUMMY:
@@ -191,20 +155,9 @@ def pressure_acceleration(dest, x, p, rho, kind, surface, start, nbr, w, grad_co
                 r2 += d * d
             f = 2.0 / (rho[i] + rho[j]) * (p[j] - phat) / r2 * w[k]
             for ax in range(dim):
-                g[ax] += f * (x[j, ax] - x[i, ax])
-            if surface[i]:
-                for ax in range(dim):
-                    for bx in range(dim):
-                        C[ax, bx] += (x[j, ax] - x[i, ax]) * (x[j, bx] - x[i, bx]) / r2 * w[k]
+                out[i, ax] -= f * (x[j, ax] - x[i, ax])
         for ax in range(dim):
-            g[ax] *= grad_coef
-        if surface[i]:
-            for ax in range(dim):
-                for bx in range(dim):
-                    C[ax, bx] *= grad_coef
-            _solve_small(C, g, dim, det_min)
-        for ax in range(dim):
-            out[i, ax] = -g[ax]
+            out[i, ax] *= grad_coef
 
 
 @njit(cache=True, parallel=True)

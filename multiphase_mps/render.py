@@ -42,7 +42,7 @@ def render_frames(run_dir: Path, times: list[float] | None = None, color_by: str
         p = pv.Plotter(off_screen=True, window_size=(1000, 700))
         wall = f["is_boundary"] == 1
         if wall.any():
-            p.add_points(pts[wall], color="0.55", point_size=3, render_points_as_spheres=False)
+            p.add_points(pts[wall], color="gray", point_size=3, render_points_as_spheres=False)
         mat = ~wall
         if mat.any():
             scal = f[color_by][mat] if color_by != "speed" else np.linalg.norm(f["velocity"][mat], axis=1)

@@ -74,6 +74,8 @@ def check_out_dir(out: Path, overwrite: bool) -> None:
         parent = out.parent
         while not parent.exists() and parent != parent.parent:
             parent = parent.parent
+        if not parent.is_dir():
+            raise InputError("--out", f"cannot create {out}: {parent} is a file, not a folder")
         if not os.access(parent, os.W_OK):
             raise InputError("--out", f"cannot create {out}: {parent} is not writable")
 
@@ -193,8 +195,10 @@ def simulate(scenario: str, overrides: dict[str, str] | None = None, out: Path |
     frame()
     try:
         while st_now().time < end_time - 1e-12 and (max_steps is None or st_now().step < max_steps):
-            if sim.state.time + sim.state.dt > end_time:
-                sim.state.dt = end_time - sim.state.time
+            # land exactly on the next frame time and on the end time (shortens one step)
+            t_next = min(end_time, sim.state.next_frame * frame_dt)
+            if sim.state.time + sim.state.dt > t_next - 1e-12 * frame_dt and t_next > sim.state.time:
+                sim.state.dt = t_next - sim.state.time
             sim.step()
             with sim.timers("probes"):
                 sample()

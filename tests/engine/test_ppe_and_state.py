@@ -1,0 +1,49 @@
+"""The one PPE: AMG-CG agrees with the direct reference; a run's state round-trips and resumes exactly."""
+import numpy as np
+import pytest
+
+from multiphase_mps.run import prepare
+from multiphase_mps.state import RunState
+
+
+def small(**sets):
+    base = {"l0": "0.02", "end_time": "0.5", "settle_time": "0.1"}
+    base.update(sets)
+    return prepare("hydrostatic", base)[2]
+
+
+def test_amg_cg_matches_direct_solve():
+    sim = small()
+    for _ in range(3):
+        sim.step()
+    a = sim.state.arrays
+    A, b, rows = sim.ppe.assemble(a["x"], a["v"], a["n"], a["rho"], a["kind"], a["free_surface"],
+                                  sim.nl_new, sim.state.dt)
+    assert abs(A - A.T).max() < 1e-12 * abs(A).max()  # symmetric
+    p_cg = a["p"].copy()
+    p_direct = a["p"].copy()
+    sim.ppe.solve(a["x"], a["v"], a["n"], a["rho"], a["kind"], a["free_surface"], sim.nl_new,
+                  sim.state.dt, p_cg)
+    sim.ppe.method = "direct"
+    sim.ppe.solve(a["x"], a["v"], a["n"], a["rho"], a["kind"], a["free_surface"], sim.nl_new,
+                  sim.state.dt, p_direct)
+    assert np.abs(p_cg - p_direct).max() < 1e-6 * np.abs(p_direct).max()
+
+
+def test_state_roundtrip_and_exact_resume(tmp_path):
+    sim = small()
+    for _ in range(5):
+        sim.step()
+    sim.state.save(tmp_path / "s.npz")
+    back = RunState.load(tmp_path / "s.npz")
+    for k, v in sim.state.arrays.items():
+        assert np.array_equal(v, back.arrays[k]) and v.dtype == back.arrays[k].dtype
+    assert (back.time, back.step, back.dt) == (sim.state.time, sim.state.step, sim.state.dt)
+    for _ in range(5):
+        sim.step()
+    resumed = prepare("hydrostatic", {"l0": "0.02", "end_time": "0.5", "settle_time": "0.1"})[2]
+    resumed.state = back
+    for _ in range(5):
+        resumed.step()
+    for k in ("x", "v", "p", "id"):
+        assert np.array_equal(sim.state.arrays[k], resumed.state.arrays[k]), k

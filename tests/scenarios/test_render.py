@@ -1,0 +1,27 @@
+"""--plot renders PNG snapshots off-screen (guarded: a missing GL stack segfaults, so probe in a child)."""
+import subprocess
+import sys
+
+import pytest
+
+from ..conftest import run_mps
+
+
+def _can_render():
+    code = ("import pyvista as pv; p=pv.Plotter(off_screen=True); "
+            "p.add_points(pv.PolyData([[0.,0,0]])); p.screenshot(return_img=True)")
+    try:
+        return subprocess.run([sys.executable, "-c", code], capture_output=True, timeout=120).returncode == 0
+    except subprocess.TimeoutExpired:
+        return False
+
+
+@pytest.mark.skipif(not _can_render(), reason="no off-screen OpenGL (apt-get install libegl1 libgl1)")
+def test_plot_writes_snapshots(tmp_path):
+    out = tmp_path / "run"
+    r = run_mps(["run", "dam_break", "--out", str(out), "--set", "l0=0.01", "--set", "end_time=0.2",
+                 "--set", "frame_dt=0.1", "--plot", "--quiet"])
+    assert r.returncode == 0, r.stderr
+    pngs = sorted((out / "snapshots").glob("*.png"))
+    assert len(pngs) >= 2
+    assert all(p.stat().st_size > 5000 for p in pngs)

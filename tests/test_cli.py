@@ -1,0 +1,131 @@
+"""The command line: the output contract, bad input (exit 2, one line, nothing written), blow-ups."""
+import json
+import os
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+
+from multiphase_mps.output import read_frame, read_pvd
+from multiphase_mps.state import RunState
+
+from .conftest import run_mps
+
+COARSE = ["--set", "l0=0.01", "--set", "end_time=0.05", "--set", "frame_dt=0.02", "--quiet"]
+
+
+def test_list_names_scenarios_and_materials():
+    r = run_mps(["list", "--details"])
+    assert r.returncode == 0
+    for word in ("dam_break", "hydrostatic", "water", "fluid", "kinematic_viscosity"):
+        assert word in r.stdout
+
+
+def test_run_writes_the_output_contract(tmp_path):
+    out = tmp_path / "run"
+    r = run_mps(["run", "dam_break", "--out", str(out), *COARSE])
+    assert r.returncode == 0, r.stderr
+    frames = read_pvd(out)
+    assert [round(t, 6) for t, _ in frames][:3] == [0.0, 0.02, 0.04] and frames[-1][0] == pytest.approx(0.05)
+    f0 = read_frame(frames[0][1])
+    f1 = read_frame(frames[-1][1])
+    for k in ("id", "material", "velocity", "pressure", "is_boundary", "number_density", "free_surface"):
+        assert k in f1
+    assert f1["id"].dtype == np.int64 and f1["velocity"].shape[1] == 3
+    assert np.all(f1["points"][:, 1] == 0.0)  # 2D: y = 0, z up
+    s = json.loads((out / "summary.json").read_text())
+    assert s["schema_version"] == 1 and s["status"] == "completed"
+    for key in ("project_version", "command_line", "scenario", "parameters", "materials", "particles",
+                "steps", "simulated_time", "wall_time", "compile_time", "performance", "plan",
+                "energy", "metrics"):
+        assert key in s
+    assert s["parameters"]["l0"] == {"value": 0.01, "unit": "m"}
+    assert s["materials"][f1["material"][f1["is_boundary"] == 0][0]]["name"] == "water"
+    assert s["particles"]["water"] == int(np.sum(f1["is_boundary"] == 0))
+    # the gate is removed at t = 0: present in the first frame, gone in the last; ids stable
+    assert len(f0["id"]) > len(f1["id"]) and set(f1["id"]) <= set(f0["id"])
+    assert [t["key"] for t in s["plan"]["terms"]] == ["fluid.viscosity"]
+    assert s["plan"]["terms"][0]["calls"] == s["steps"]
+    assert "rms_Z_vs_koshizuka_oka_mps" in s["metrics"] and "front" in s["metrics"]
+    assert (out / "plan.txt").read_text().startswith("plan:")
+
+
+def _bad(tmp_path, args, field):
+    out = tmp_path / "bad"
+    r = run_mps(["run", *args, "--out", str(out), "--quiet"])
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2, r.stderr
+    assert len(lines) == 1 and "Traceback" not in r.stderr
+    assert lines[0].startswith("error: ") and field in lines[0]
+    assert not out.exists()
+    return lines[0]
+
+
+@pytest.mark.parametrize("args, field", [
+    (["nope"], "scenario"),
+    (["dam_break", "--set", "material=granite"], "material"),
+    (["dam_break", "--set", "colour=blue"], "colour"),
+    (["dam_break", "--set", "l0=-0.01"], "l0"),
+    (["dam_break", "--set", "l0=0"], "l0"),
+    (["dam_break", "--set", "l0=abc"], "l0"),
+    (["dam_break", "--set", "l0=0.05"], "l0"),          # too coarse for the 0.15 m column
+    (["dam_break", "--set", "dt=0.01"], "dt"),           # past the Courant limit
+    (["dam_break", "--set", "dim=4"], "dim"),
+    (["dam_break", "--set", "column_width=0.7"], "column_width"),
+    (["hydrostatic", "--set", "end_time=-1"], "end_time"),
+])
+def test_bad_input_is_one_line_exit_2_nothing_written(tmp_path, args, field):
+    line = _bad(tmp_path, args, field)
+    assert "allowed" in line or "known" in line or "expected" in line or "has:" in line
+
+
+@pytest.mark.parametrize("param, value, field", [
+    ("density", "-1000.0", "density"),
+    ("kinematic_viscosity", "-1e-6", "kinematic_viscosity"),
+])
+def test_bad_material_values(tmp_path, param, value, field):
+    f = tmp_path / "m.toml"
+    f.write_text(f'model = "fluid"\n[parameters]\n{param} = {value}\n')
+    line = _bad(tmp_path, ["dam_break", "--set", f"material={f}"], field)
+    assert "allowed" not in line or "(0" in line or "[0" in line
+
+
+def test_malformed_material_file(tmp_path):
+    f = tmp_path / "m.toml"
+    f.write_text("model = \n")
+    _bad(tmp_path, ["dam_break", "--set", f"material={f}"], "TOML")
+
+
+def test_used_or_unwritable_output_folder(tmp_path):
+    used = tmp_path / "used"
+    used.mkdir()
+    (used / "keep.txt").write_text("mine")
+    r = run_mps(["run", "dam_break", "--out", str(used), *COARSE])
+    assert r.returncode == 2 and "--out" in r.stderr and "overwrite" in r.stderr
+    assert (used / "keep.txt").read_text() == "mine" and len(list(used.iterdir())) == 1
+    if os.geteuid() != 0:  # root writes anywhere
+        ro = tmp_path / "ro"
+        ro.mkdir()
+        ro.chmod(0o500)
+        r = run_mps(["run", "dam_break", "--out", str(ro / "x"), *COARSE])
+        assert r.returncode == 2 and "--out" in r.stderr
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    r = run_mps(["run", "dam_break", "--out", str(blocker / "x"), *COARSE])
+    assert r.returncode == 2 and "--out" in r.stderr
+
+
+def test_unstable_run_stops_with_diagnostic_and_keeps_its_state(tmp_path):
+    out = tmp_path / "blow"
+    r = run_mps(["run", "dam_break", "--out", str(out), "--set", "l0=0.01", "--set", "dt=0.02",
+                 "--unsafe-dt", "--set", "end_time=1", "--set", "frame_dt=0.02", "--quiet"])
+    assert r.returncode == 3, (r.stdout, r.stderr)
+    s = json.loads((out / "summary.json").read_text())
+    d = s["diagnostic"]
+    assert s["status"] == "unstable" and d["step"] >= 1 and d["time"] > 0
+    assert d["check"] in ("speed", "domain", "wall", "nan", "ppe") and d["limit"]
+    assert d["check"] == "ppe" or d["particle_ids"]
+    assert (out / "frames" / "frame_00000.vtp").exists()
+    last = RunState.load(out / "last_good_state.npz")
+    assert last.step == d["step"] - 1 and np.all(np.isfinite(last.arrays["x"]))
+    ET.parse(out / "frames.pvd")  # still a valid series

@@ -108,25 +108,31 @@ def laplacian(dest, phi, start, nbr, w, lap_coef, out):
             out[i, c] *= lap_coef
 
 
+@njit(cache=True, inline="always")
+def divergence_sum(i, x, u, kind, start, nbr, w):
+    """sum_j (u_j - u_i).r_ij / |r_ij|^2 w_ij over non-dummy neighbours (times d/n0: <div u>_i)."""
+    dim = x.shape[1]
+    s = 0.0
+    for k in range(start[i], start[i + 1]):
+        j = nbr[k]
+        if kind[j] == DUMMY:
+            continue
+        r2 = 0.0
+        dot = 0.0
+        for ax in range(dim):
+            d = x[j, ax] - x[i, ax]
+            r2 += d * d
+            dot += (u[j, ax] - u[i, ax]) * d
+        s += dot / r2 * w[k]
+    return s
+
+
 @njit(cache=True, parallel=True)
 def divergence(dest, x, u, kind, start, nbr, w, grad_coef, out):
     """<div u>_i = d/n0 sum_j (u_j - u_i).r_ij / |r_ij|^2 w_ij, dummies excluded."""
-    dim = x.shape[1]
     for q in prange(dest.shape[0]):
         i = dest[q]
-        s = 0.0
-        for k in range(start[i], start[i + 1]):
-            j = nbr[k]
-            if kind[j] == DUMMY:
-                continue
-            r2 = 0.0
-            dot = 0.0
-            for ax in range(dim):
-                d = x[j, ax] - x[i, ax]
-                r2 += d * d
-                dot += (u[j, ax] - u[i, ax]) * d
-            s += dot / r2 * w[k]
-        out[i] = grad_coef * s
+        out[i] = grad_coef * divergence_sum(i, x, u, kind, start, nbr, w)
 
 
 @njit(cache=True, parallel=True)

@@ -34,7 +34,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from numba import njit, prange
 
-from .operators import DUMMY
+from .operators import DUMMY, divergence_sum
 
 
 @njit(cache=True)
@@ -98,22 +98,9 @@ def _fill_matrix(rows, unknown_of, kind, rho, start, nbr, w, diag_extra, indptr,
 @njit(cache=True, parallel=True)
 def _source(rows, x, u, n, kind, start, nbr, w, grad_coef, n0, gamma, dt, scale, b):
     """b = -lambda0 n0/(2d) [ (1-gamma)/dt div u* - gamma/dt^2 (n* - n0)/n0 ]."""
-    dim = x.shape[1]
     for r in prange(rows.shape[0]):
         i = rows[r]
-        s = 0.0
-        for k in range(start[i], start[i + 1]):
-            j = nbr[k]
-            if kind[j] == DUMMY:
-                continue
-            r2 = 0.0
-            dot = 0.0
-            for ax in range(dim):
-                d = x[j, ax] - x[i, ax]
-                r2 += d * d
-                dot += (u[j, ax] - u[i, ax]) * d
-            s += dot / r2 * w[k]
-        div_u = grad_coef * s
+        div_u = grad_coef * divergence_sum(i, x, u, kind, start, nbr, w)
         src = (1.0 - gamma) / dt * div_u - gamma / (dt * dt) * (n[i] - n0) / n0
         b[r] = -scale * src
 

@@ -162,7 +162,7 @@ class Simulation:
         self.nl_new.build(x)
         ops.number_density(self.nl_new.start, self.nl_new.w, arrays["n"])
         arrays["neighbor_count"][:] = self.nl_new.count
-        st.ledger["initial_energy"] = self._energies(st)[0] + self._energies(st)[1]
+        st.ledger["initial_energy"] = sum(self._energies(st))
         return st
 
     # ------------------------------------------------------------------ helpers
@@ -262,8 +262,7 @@ class Simulation:
             ops.refresh_number_density(x, nl.start, nl.j, nl.w, nl.re2, a["n"])
             a["neighbor_count"][:] = nl.count
             if self.multi_density:
-                ops_rho = a["rho"].copy()
-                _wall_density(a["kind"], a["mat"], ops_rho, nl.start, nl.j, a["rho"])
+                _wall_density(a["kind"], a["mat"], a["rho"].copy(), nl.start, nl.j, a["rho"])
             ops.free_surface(a["n"], nl.count, a["kind"], self.cfg.beta(self.dim) * self.lattice.n0,
                              self.cfg.surface_count_ratio * self.lattice.neighbor_count0,
                              a["free_surface"])

@@ -74,6 +74,7 @@ class PressureAverager:
     l0: float = 0.0
     max_speed_after_start: float = 0.0
     _ids: np.ndarray | None = field(default=None, repr=False)
+    _mat: np.ndarray | None = field(default=None, repr=False)
 
     def __call__(self, sim) -> float:
         a = sim.state.arrays
@@ -85,6 +86,7 @@ class PressureAverager:
             order = np.argsort(ids)
             if self.p_sum is None:
                 self._ids = ids[order]
+                self._mat = a["mat"][rows][order].copy()
                 self.p_sum = np.zeros(order.size)
                 self.z_sum = np.zeros(order.size)
                 self.l0 = sim.l0
@@ -111,3 +113,51 @@ class PressureAverager:
                 "rms_relative": float(np.sqrt(np.mean(err ** 2))),
                 "max_relative": float(np.max(np.abs(err))),
                 "bottom_pressure_reference": rho * g * h}
+
+    def layered_error(self, layers: list[tuple[int, float]], g: float, floor: float = 0.0,
+                      skip_layers: int = 2) -> dict:
+        """Stacked fluids: RMS of (p - p_ref) / p_bottom with the piecewise hydrostatic p_ref.
+
+        ``layers`` lists (material index, density [kg/m^3]) from the bottom up. Each layer's top is
+        its highest time-averaged particle plus l0/2 (the last one's is the free surface h), and
+
+        .. math::  p_{ref}(z) = \\sum_k \\rho_k g\\, \\mathrm{len}\\bigl([z, h] \\cap
+                   [z_{k-1}, z_k]\\bigr)
+
+        Particles within ``skip_layers`` l0 of the free surface are left out, as in
+        :meth:`error`; per-layer RMS values are reported too.
+        """
+        if not self.samples:
+            return {"samples": 0, "rms_relative": float("nan")}
+        p = self.p_sum / self.samples
+        z = self.z_sum / self.samples
+        tops, lo = [], floor
+        for mat, _rho in layers:
+            sel = self._mat == mat
+            top = float(z[sel].max()) + 0.5 * self.l0 if sel.any() else lo
+            tops.append(max(top, lo))
+            lo = tops[-1]
+        h = tops[-1]
+        bottoms = [floor] + tops[:-1]
+        ref = np.zeros_like(p)
+        for (_mat, rho), z_lo, z_hi in zip(layers, bottoms, tops):
+            ref += rho * g * np.clip(z_hi - np.maximum(z, z_lo), 0.0, None)
+        p_bottom = sum(rho * g * (z_hi - z_lo) for (_m, rho), z_lo, z_hi in zip(layers, bottoms, tops))
+        sel = (h - z) > skip_layers * self.l0
+        err = (p - ref) / p_bottom
+        per_layer = {}
+        for k, (mat, rho) in enumerate(layers):
+            s = sel & (self._mat == mat)
+            # the layer's own scale: the pressure at its base (a light layer's error relative to
+            # the bottom pressure would always look small)
+            own = float(np.sum([r * g * (z_hi - z_lo) for (_m, r), z_lo, z_hi in
+                                zip(layers[k:], bottoms[k:], tops[k:])]))
+            per_layer[str(k)] = {
+                "top": tops[k], "particles": int(s.sum()), "base_pressure_reference": own,
+                "rms_relative": float(np.sqrt(np.mean(err[s] ** 2))) if s.any() else None,
+                "rms_relative_to_own_base": float(np.sqrt(np.mean(((p - ref)[s] / own) ** 2)))
+                if s.any() and own > 0 else None}
+        return {"samples": self.samples, "surface_level": h, "interfaces": tops[:-1],
+                "particles": int(sel.sum()), "rms_relative": float(np.sqrt(np.mean(err[sel] ** 2))),
+                "max_relative": float(np.max(np.abs(err[sel]))), "bottom_pressure_reference": p_bottom,
+                "layers": per_layer}

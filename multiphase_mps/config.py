@@ -62,6 +62,28 @@ class SolverConfig:
         return self.surface_beta if self.surface_beta is not None else (0.97 if dim == 2 else 0.98)
 
 
+#: The largest density ratio of one scene's materials that the shared PPE was validated at:
+#: water under a fluid 1000 times lighter (air) in ``two_layer_hydrostatic`` (2D, l0 = 1 cm, with
+#: the pair stabilisation): pressure within 0.9 % RMS of the piecewise rho g h, the light layer
+#: within 4.5 % of its own base pressure, the interface within 0.1 mm of its start after 2 s.
+#: Larger ratios are refused rather than run unvalidated.
+MAX_DENSITY_RATIO = 1000.0
+
+
+def check_density_ratio(densities: dict[str, float]) -> None:
+    """Refuse a scene whose heaviest and lightest materials differ by more than the limit."""
+    if len(densities) < 2:
+        return
+    heavy = max(densities, key=densities.get)
+    light = min(densities, key=densities.get)
+    ratio = densities[heavy] / densities[light]
+    if ratio > MAX_DENSITY_RATIO * (1 + 1e-12):
+        raise InputError(f"materials.{light}.density",
+                         f"got {densities[light]:g} kg/m3 against {heavy}'s {densities[heavy]:g}: a "
+                         f"density ratio of {ratio:.4g}, allowed [1, {MAX_DENSITY_RATIO:g}] (the "
+                         f"largest ratio the shared PPE was validated at)")
+
+
 def viscous_dt_limit(lattice: LatticeConstants, nu_max: float) -> float:
     """dt <= lambda0 / (4 d nu) (module docstring); infinite without viscosity."""
     if nu_max <= 0:

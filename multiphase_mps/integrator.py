@@ -21,7 +21,7 @@ from numba import njit, prange
 
 from . import operators as ops
 from .collision import collide
-from .config import SolverConfig, check_fixed_dt, viscous_dt_limit
+from .config import SolverConfig, check_density_ratio, check_fixed_dt, viscous_dt_limit
 from .errors import SimulationUnstable
 from .kernel import lattice_constants
 from .neighbors import NeighborList, cell_sort_permutation
@@ -101,6 +101,7 @@ class Simulation:
         self.gravity_direction = down if scene.gravity_direction is None else \
             np.asarray(scene.gravity_direction, float)
         self.gravity = scene.gravity * self.gravity_direction
+        check_density_ratio({m.name: m.density for m in self.materials})
         densities = {m.density for m in self.materials}
         self.multi_density = len(densities) > 1
         engine_terms = ["gravity", "collision", "free_surface", "ppe", "pressure_correction"]

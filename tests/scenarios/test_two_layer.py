@@ -1,0 +1,48 @@
+"""Two fluid layers at rest (multiphase issue): the one variable-density PPE against rho g h.
+
+Default lane, 2D l0 = 1 cm (20 x 10 particles per layer), 2 s, pressures averaged over the last
+second. Measured when this test was written (pair stabilisation on, the scenario's default):
+overall RMS 1.0-1.1 % at ratios 2 to 10, 0.9 % at 100 and 1000; the interface stays within
+0.4 mm of its start. Bounds: the issue's 3 % RMS, the interface within l0/2, nothing misplaced.
+"""
+import pytest
+
+from multiphase_mps import InputError
+from multiphase_mps.config import MAX_DENSITY_RATIO
+from multiphase_mps.run import prepare, simulate
+
+
+def run(**sets):
+    res = simulate("two_layer_hydrostatic", {k: str(v) for k, v in sets.items()}, out=None,
+                   progress=False, log=lambda *a, **k: None)
+    assert res.status == "completed", res.diagnostic
+    return res.metrics
+
+
+@pytest.mark.parametrize("ratio", [2, 4, 10, 100, 1000])
+def test_two_layers_stay_layered_with_piecewise_hydrostatic_pressure(ratio):
+    m = run(density_ratio=ratio)
+    pr = m["pressure"]
+    assert pr["samples"] > 100
+    assert pr["rms_relative"] <= 0.03
+    # the heavy layer, where most of the pressure is, on its own scale too
+    assert pr["layers"]["0"]["rms_relative_to_own_base"] <= 0.03
+    assert abs(m["interface_level"] - m["interface_initial"]) <= 0.5 * 0.01
+    assert m["misplaced_particles"] == 0
+    assert m["particles_outside_tank"] == 0
+
+
+def test_density_ratio_past_the_validated_limit_is_refused_before_compute():
+    with pytest.raises(InputError) as e:
+        prepare("two_layer_hydrostatic", {"density_ratio": str(2 * MAX_DENSITY_RATIO)})
+    assert "density_ratio" in str(e.value) and f"{MAX_DENSITY_RATIO:g}" in str(e.value)
+
+
+def test_engine_refuses_any_scene_past_the_density_ratio_limit():
+    """The limit is the engine's, not only the scenario's: a scene of two arbitrary materials."""
+    from multiphase_mps.config import check_density_ratio
+
+    check_density_ratio({"water": 1000.0, "air": 1.0})
+    with pytest.raises(InputError) as e:
+        check_density_ratio({"water": 1000.0, "vapour": 0.5})
+    assert "materials.vapour.density" in str(e.value) and "2000" in str(e.value)

@@ -10,12 +10,29 @@ pair viscosity is the harmonic mean :math:`\\nu_{ij} = 2\\nu_i\\nu_j/(\\nu_i+\\n
 rule of Shakibaeinia & Jin 2012 for multiphase MPS); against a wall particle, at rest, the fluid's
 own value (no slip). The term is in the plan only when ``kinematic_viscosity > 0``.
 
+Surface tension (``surface_tension`` sigma > 0 only) by the inter-particle potential of Kondo,
+Koshizuka & Takimoto (2007): particles of the same fluid attract with the pair force
+``-C P'(r) e_ij``, ``P(r) = (r - 3/2 l0 + 1/2 re)(r - re)^2 / 3`` (zero beyond ``re``, largest at
+``l0``), and ``C`` is fixed by the surface energy of a flat lattice surface,
+
+.. math::  \\sigma = \\frac{C}{2 l_0^{d-1}} \\sum_{o_z > 0} o_z P(|o| l_0)
+
+(breaking the pairs that cross a plane makes two surfaces; :func:`potential_coefficient`). The
+model needs neither curvature nor surface normals, conserves momentum pair by pair, and lets the
+PPE build the Laplace pressure inside a drop; it was chosen over the paper's continuum surface
+force because curvature from number density is noisy at R of 15 l0 (Nomura et al. 2001 report
+tens of percent). Only particles of one fluid attract each other (no potential with walls or
+other materials: a 90-degree-like contact and, between two fluids, no adhesion). Time step: the
+capillary limit ``dt <= sqrt(rho l0^3 / (2 pi sigma))`` (Brackbill et al. 1992).
+
 Parameters
 ----------
 density : float
     [kg/m^3], (0, 100000].
 kinematic_viscosity : float
     nu [m^2/s], [0, 10]; 0 means an inviscid fluid and no viscosity term.
+surface_tension : float
+    sigma [N/m], [0, 10]; 0 (the default) means no surface-tension term.
 collision_distance, restitution
     The collision model's ``a`` [l0] and ``b`` (method.md section 2 step 2). Fluids default to
     ``a = 0.85``: at the grains' 0.97 the model fires on a large share of ordinary pairs of a
@@ -25,16 +42,48 @@ References
 ----------
 Koshizuka S., Oka Y. (1996), Nucl. Sci. Eng. 123:421-434.
 Shakibaeinia A., Jin Y.-C. (2012), Int. J. Numer. Meth. Fluids 69:1049-1071.
+Kondo M., Koshizuka S., Takimoto M. (2007), Surface tension model using inter-particle force in
+particle method, ASME/JSME Fluids Engineering Conference, FEDSM2007-37215.
+Brackbill J.U., Kothe D.B., Zemach C. (1992), J. Comput. Phys. 100:335-354.
 """
 from __future__ import annotations
 
+import itertools
+import math
 from types import MappingProxyType
+
+import numpy as np
 
 from multiphase_mps.material import MaterialModel, SceneInfo
 from multiphase_mps.params import Parameter
 from multiphase_mps.terms import Form, Stage, Term
 
-from .fluid_kernels import viscosity_laplacian
+from .fluid_kernels import surface_tension_potential, viscosity_laplacian
+
+
+def potential_sum(dim: int, re_factor: float = 2.1) -> float:
+    """sum_{o_z > 0} o_z P(|o|) over lattice offsets within re, in units of l0^3 (module doc)."""
+    reach = int(math.ceil(re_factor))
+    s = 0.0
+    for o in itertools.product(range(-reach, reach + 1), repeat=dim):
+        r = float(np.linalg.norm(o))
+        if o[-1] <= 0 or r >= re_factor:
+            continue
+        s += o[-1] * (r - 1.5 + 0.5 * re_factor) * (r - re_factor) ** 2 / 3.0
+    return s
+
+
+def potential_coefficient(sigma: float, l0: float, dim: int, re_factor: float = 2.1) -> float:
+    """C of the Kondo potential that gives a flat surface the tension ``sigma`` [N/m].
+
+    2D: [N/m^3] (energies per unit depth); 3D: [N/m^2].
+    """
+    return 2.0 * sigma * l0 ** (dim - 1) / (potential_sum(dim, re_factor) * l0 ** 3)
+
+
+def capillary_dt_limit(density: float, sigma: float, l0: float) -> float:
+    """dt <= sqrt(rho l0^3 / (2 pi sigma)) [s] (Brackbill et al. 1992); infinite for sigma = 0."""
+    return math.sqrt(density * l0 ** 3 / (2.0 * math.pi * sigma)) if sigma > 0 else math.inf
 
 
 class NewtonianFluid(MaterialModel):
@@ -46,13 +95,48 @@ class NewtonianFluid(MaterialModel):
     parameters = (
         Parameter("density", 1000.0, "kg/m3", "mass density", lo=0.0, lo_open=True, hi=1e5),
         Parameter("kinematic_viscosity", 1e-6, "m2/s", "kinematic viscosity nu", lo=0.0, hi=10.0),
+        Parameter("surface_tension", 0.0, "N/m", "surface tension sigma (0: no surface-tension term)",
+                  lo=0.0, hi=10.0),
     )
     mixing = MappingProxyType({
         "kinematic_viscosity": "harmonic mean of the two fluids; the fluid's own against a wall",
         "collision": "arithmetic mean of a and b; the material's own against a wall",
+        "surface_tension": "cohesion within one fluid only: no potential with walls or other materials",
     })
 
+    def time_step_limits(self, dim: int, l0: float) -> dict[str, float]:
+        """Explicit limits this material puts on dt [s] (the engine takes the smallest)."""
+        sigma = self.values["surface_tension"]
+        if sigma <= 0:
+            return {}
+        return {"capillary limit sqrt(rho l0^3 / (2 pi sigma)) of " + self.name:
+                capillary_dt_limit(self.density, sigma, l0)}
+
     def terms(self, scene: SceneInfo):
+        terms = self._viscosity(scene)
+        sigma = self.values["surface_tension"]
+        if sigma > 0.0:
+            terms.append(self._surface_tension(scene, sigma))
+        return terms
+
+    def _surface_tension(self, scene: SceneInfo, sigma: float) -> Term:
+        C = potential_coefficient(sigma, scene.l0, scene.dim)
+        per_volume = C / (self.density * scene.l0 ** scene.dim)
+        name = self.name
+
+        def run(ctx):
+            nbr = ctx.nbr
+            coef = np.zeros(len(ctx.material_names) + 1)
+            coef[ctx.material_index_of[name]] = per_volume
+            surface_tension_potential(ctx.indices(name), ctx.x, ctx.mat, ctx.kind, nbr.start, nbr.j,
+                                      coef, ctx.lattice.l0, ctx.lattice.re, ctx.acc)
+
+        return Term(key="fluid.surface_tension", stage=Stage.EXPLICIT, material=name, run=run,
+                    sources=(name,), form=Form.PAIR, reads=("x",), writes=("acc",),
+                    doc="inter-particle potential of Kondo et al. 2007, C from the flat-surface energy",
+                    parameters={"sigma": sigma, "C": C})
+
+    def _viscosity(self, scene: SceneInfo) -> list[Term]:
         nu = self.values["kinematic_viscosity"]
         if nu <= 0.0:
             return []

@@ -1,6 +1,7 @@
 """Numba kernels of the Newtonian-fluid terms (arrays in, arrays out; no classes)."""
 from __future__ import annotations
 
+import numpy as np
 from numba import njit, prange
 
 MATERIAL = 0
@@ -31,3 +32,41 @@ def viscosity_laplacian(dest, v, mat, kind, start, nbr, w, src_mask, nu, lap_coe
             f = lap_coef * nuij * w[k]
             for ax in range(dim):
                 acc[i, ax] += f * (v[j, ax] - v[i, ax])
+
+
+@njit(cache=True, inline="always")
+def potential_derivative(r, l0, re):
+    """dP/dr of the inter-particle potential of Kondo et al. (2007), ``(r - l0)(r - re)`` [m^2].
+
+    ``P(r) = (r - 3/2 l0 + 1/2 re)(r - re)^2 / 3`` for ``r < re``: its maximum is at the lattice
+    spacing ``l0``, so pairs attract between ``l0`` and ``re`` and repel closer than ``l0``.
+    """
+    return (r - l0) * (r - re)
+
+
+@njit(cache=True, parallel=True)
+def surface_tension_potential(dest, x, mat, kind, start, nbr, coef, l0, re, acc):
+    """acc_i -= coef[m_i] sum_j P'(r_ij) e_ij over material neighbours of i's own material.
+
+    ``coef = C / (rho l0^d)`` [1/(m s^2) per m^2 of P'] turns the pair force ``-C P'(r) e_ij`` into
+    an acceleration. The pair force is equal and opposite (same material, same mass), so momentum
+    is conserved exactly; only particles of one material attract each other.
+    """
+    dim = x.shape[1]
+    for q in prange(dest.shape[0]):
+        i = dest[q]
+        c = coef[mat[i]]
+        for k in range(start[i], start[i + 1]):
+            j = nbr[k]
+            if kind[j] != MATERIAL or mat[j] != mat[i]:
+                continue
+            r2 = 0.0
+            for ax in range(dim):
+                d = x[j, ax] - x[i, ax]
+                r2 += d * d
+            r = np.sqrt(r2)
+            if r >= re or r == 0.0:
+                continue
+            f = -c * potential_derivative(r, l0, re) / r
+            for ax in range(dim):
+                acc[i, ax] += f * (x[j, ax] - x[i, ax])

@@ -92,16 +92,22 @@ def viscous_dt_limit(lattice: LatticeConstants, nu_max: float) -> float:
 
 
 def check_fixed_dt(cfg: SolverConfig, lattice: LatticeConstants, velocity_scale: float,
-                   nu_max: float, basis: str) -> None:
-    """Refuse a fixed dt past its stability limit (before any compute), unless unsafe_dt."""
+                   nu_max: float, basis: str, material_limits: dict | None = None) -> None:
+    """Refuse a fixed dt past its stability limit (before any compute), unless unsafe_dt.
+
+    ``material_limits`` are the materials' own explicit limits ({description: seconds}, e.g. the
+    capillary limit of surface tension).
+    """
     if cfg.dt is None or cfg.unsafe_dt:
         return
     courant = cfg.courant_limit * lattice.l0 / velocity_scale
-    visc = viscous_dt_limit(lattice, nu_max)
-    limit = min(courant, visc)
+    limits = {f"Courant number {cfg.courant_limit:g} at U = {velocity_scale:.3g} m/s ({basis}), "
+              f"l0 = {lattice.l0:.4g} m": courant,
+              f"viscous limit lambda0/(4 d nu) with nu = {nu_max:.3g} m2/s":
+              viscous_dt_limit(lattice, nu_max)}
+    limits.update(material_limits or {})
+    which = min(limits, key=limits.get)
+    limit = limits[which]
     if cfg.dt > limit:
-        which = (f"Courant number {cfg.courant_limit:g} at U = {velocity_scale:.3g} m/s ({basis}), "
-                 f"l0 = {lattice.l0:.4g} m") if courant <= visc else \
-                f"viscous limit lambda0/(4 d nu) with nu = {nu_max:.3g} m2/s"
         raise InputError("dt", f"got {cfg.dt:g} s, past its stability limit: allowed (0, {limit:.4g}] s "
                                f"({which}); pass --unsafe-dt to run it anyway")

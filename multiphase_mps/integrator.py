@@ -111,9 +111,12 @@ class Simulation:
         self.keep_acc_last = self.plan.reads("acc_last")
         self.nu_max = max((float(m.values.get("kinematic_viscosity", 0.0)) for m in self.materials),
                           default=0.0)
+        material_limits = {k: v for m in self.materials
+                           for k, v in m.time_step_limits(self.dim, self.l0).items()}
         check_fixed_dt(config, self.lattice, scene.velocity_scale, self.nu_max,
-                       scene.velocity_scale_basis)
-        self.dt_viscous = viscous_dt_limit(self.lattice, self.nu_max)
+                       scene.velocity_scale_basis, material_limits)
+        # explicit limits of the viscous term and of the materials' own terms
+        self.dt_explicit = min([viscous_dt_limit(self.lattice, self.nu_max), *material_limits.values()])
         self.speed_bound = config.speed_bound * scene.velocity_scale
         self.collision_distance = np.array(
             [m.values["collision_distance"] for m in self.materials] + [0.0])
@@ -197,7 +200,7 @@ class Simulation:
         if self.cfg.dt is not None:
             return float(self.cfg.dt)
         u = max(self.scene.velocity_scale, vmax)
-        return float(min(self.cfg.courant * self.l0 / u, self.dt_viscous))
+        return float(min(self.cfg.courant * self.l0 / u, self.dt_explicit))
 
     def context(self, nbr, dt, acc, by_material) -> Context:
         return Context(arrays={**self.state.arrays, "acc": acc}, fields=self.state.arrays, nbr=nbr,

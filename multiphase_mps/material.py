@@ -89,6 +89,14 @@ class MaterialModel:
     def fields(self) -> Mapping[str, FieldSpec]:
         return {}
 
+    def time_step_limits(self, dim: int, l0: float) -> Mapping[str, float]:
+        """Explicit stability limits this material's terms put on dt: {description: seconds}.
+
+        The engine takes the smallest of these, the Courant and the viscous limit, and checks a
+        fixed dt against them before any compute.
+        """
+        return {}
+
     def terms(self, scene: SceneInfo) -> Sequence[Term]:
         return ()
 

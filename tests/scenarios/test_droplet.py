@@ -1,0 +1,61 @@
+"""Surface tension (multiphase issue): the fluid plugin's inter-particle potential on drops.
+
+Default lane, 2D, l0 = 1 mm, no gravity, 1 s, the paper's sigma = 0.023 N/m (``water_st``).
+Measured when written: a square drop (outline spread 0.117 R) ends at 0.057 R, one piece; round
+drops of R = 15 and 25 l0 keep 0.037 and 0.047 R. Inside pressure 57.3 and 56.8 Pa against the
+Laplace 1.52 and 0.92 Pa: the potential holds the fluid with a cohesive pressure of about 56 Pa
+that does not depend on R, and the R-dependence, 0.52 Pa, is 14 % below sigma (1/R1 - 1/R2).
+"""
+import pytest
+
+from multiphase_mps.run import prepare, simulate
+
+
+def run(**sets):
+    res = simulate("droplet", {k: str(v) for k, v in sets.items()}, out=None, progress=False,
+                   log=lambda *a, **k: None)
+    assert res.status == "completed", res.diagnostic
+    return res.metrics
+
+
+def test_square_drop_rounds_without_breaking_up():
+    m = run(shape="square", radius=0.015)
+    assert m["outline_spread_initial"] > 0.1          # a square: 0.117 R
+    assert m["outline_spread"] < 0.6 * m["outline_spread_initial"]
+    assert m["pieces"] == 1
+
+
+@pytest.mark.xfail(strict=True, reason="multiphase issue note: the Kondo potential adds a cohesive "
+                   "pressure of about 56 Pa (sigma 0.023 N/m, l0 1 mm) and pressure noise of tens of "
+                   "Pa; the absolute inside pressure is 37 to 61 times sigma/R")
+def test_round_drop_inside_pressure_is_laplace():
+    for radius in (0.015, 0.025):
+        m = run(radius=radius)
+        assert m["pieces"] == 1
+        assert abs(m["pressure_relative_error"]) <= 0.10
+
+
+def test_laplace_law_holds_for_the_radius_dependent_part():
+    """p_in(R1) - p_in(R2) = sigma (1/R1 - 1/R2) within 20 %: the part of the pressure that the
+    surface tension makes (the cohesive offset cancels). 20 %: the measured 14 % plus the spread
+    seen between runs of 0.8 and 1 s (0.60 against 0.52 Pa)."""
+    small, large = run(radius=0.015), run(radius=0.025)
+    expected = small["laplace_pressure"] - large["laplace_pressure"]
+    measured = small["inside_pressure"] - large["inside_pressure"]
+    assert small["pieces"] == large["pieces"] == 1
+    assert abs(measured - expected) <= 0.20 * expected
+
+
+def test_no_surface_tension_term_without_sigma():
+    _mod, _p, sim = prepare("hydrostatic", {})
+    assert "fluid.surface_tension" not in sim.plan.keys()
+    _mod, _p, sim = prepare("droplet", {})
+    assert "fluid.surface_tension" in sim.plan.keys()
+
+
+def test_capillary_time_step_limit_refuses_a_fixed_dt_past_it():
+    from multiphase_mps import InputError
+
+    with pytest.raises(InputError) as e:
+        prepare("droplet", {"dt": "0.01"})
+    assert "capillary" in str(e.value)

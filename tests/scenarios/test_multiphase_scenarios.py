@@ -39,3 +39,17 @@ def test_low_viscosity_liquids_layer_sooner(layering):
     mixture of three: 2/3; at l0 = 1 cm a layer is two particles thick, so neither gets near 0)."""
     assert layering[1e-6]["disorder_final"] < layering[1e-2]["disorder_final"]
     assert layering[1e-6]["disorder_final"] < 0.5
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="multiphase issue note: with the paper scaling the Table 3 "
+                   "fill arches over the orifice (issue 3's friction defect) and nothing falls; with "
+                   "the coulomb scaling at l0 = 1 cm, 4 s, the pile's segregation index is 0.27 "
+                   "against the passive-tracer control's 0.36 (the control keeps its fill layers), "
+                   "laminae 0.8 against 0.7 per transect")
+def test_lamination_segregates_beyond_the_passive_tracer_control():
+    sets = dict(l0=0.01, end_time=4, scaling="coulomb")
+    mixed = run("lamination", **sets)
+    control = run("lamination", uniform_density=3000, **sets)
+    assert mixed["pile_segregation"] > control["pile_segregation"] + 0.1
+    assert mixed["laminae_mean"] >= 3

@@ -144,8 +144,8 @@ def build_scene(p: Params) -> Scene:
     overrides = {} if p.sigma is None else {"surface_tension": p.sigma}
     fluid = material(p.material, overrides)
     if fluid.kind != "fluid" or fluid.values.get("surface_tension", 0.0) <= 0:
-        raise InputError("material", f"got {p.material!r}: the drop needs a fluid with surface "
-                                     "tension > 0 (e.g. water_st, or --set sigma=VALUE)")
+        raise InputError("material", f"got {p.material!r}: allowed a fluid with surface_tension "
+                                     "> 0 (e.g. water_st), or --set sigma=VALUE")
     x = _drop(p)
     R = equivalent_radius(len(x), p.l0, p.dim)
     sigma = float(fluid.values["surface_tension"])

@@ -75,10 +75,13 @@ def population_materials(p: Params):
             overrides["density"] = p.uniform_density
         if p.scaling is not None:
             overrides["scaling"] = p.scaling
-        m = load_material(name)
+        try:
+            m = load_material(name)
+        except InputError as exc:
+            raise InputError("populations", f"{name!r}: {exc.message}") from None
         if m.kind != "granular":
-            raise InputError("populations", f"got {name!r}, a {m.kind}: every population must be "
-                                            "granular (see liquid_layering for fluids)")
+            raise InputError("populations", f"got {name!r}, a {m.kind}: allowed granular materials "
+                                            "only, e.g. lamination_4000 (liquid_layering is for fluids)")
         mats.append(load_material(name, overrides) if overrides else m)
     return mats
 

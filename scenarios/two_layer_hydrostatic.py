@@ -72,7 +72,8 @@ class Params(RunParams):
 def _materials(p: Params):
     lower = material(p.lower)
     if lower.kind != "fluid":
-        raise InputError("lower", f"got {p.lower!r}, a {lower.kind}: the lower layer must be a fluid")
+        raise InputError("lower", f"got {p.lower!r}, a {lower.kind}: allowed a fluid material "
+                                     "(e.g. water)")
     upper = load_material(p.lower, {"density": lower.density / p.density_ratio,
                                     "kinematic_viscosity": p.upper_viscosity}, name="upper")
     return lower, upper

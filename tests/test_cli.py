@@ -73,6 +73,15 @@ def _bad(tmp_path, args, field):
     (["dam_break", "--set", "dim=4"], "dim"),
     (["dam_break", "--set", "column_width=0.7"], "column_width"),
     (["hydrostatic", "--set", "end_time=-1"], "end_time"),
+    (["two_layer_hydrostatic", "--set", "density_ratio=5000"], "density_ratio"),
+    (["two_layer_hydrostatic", "--set", "lower=grains_mu01"], "lower"),
+    (["lamination", "--set", "populations=water,lamination_2000"], "populations"),
+    (["lamination", "--set", "populations=foo,lamination_2000"], "populations"),
+    (["lamination", "--set", "scaling=linear"], "scaling"),
+    (["liquid_layering", "--set", "densities=abc"], "densities"),
+    (["liquid_layering", "--set", "densities=4000,1"], "densities"),
+    (["droplet", "--set", "material=water"], "material"),
+    (["droplet", "--set", "sigma=-0.1"], "sigma"),
 ])
 def test_bad_input_is_one_line_exit_2_nothing_written(tmp_path, args, field):
     line = _bad(tmp_path, args, field)

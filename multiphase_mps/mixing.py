@@ -89,15 +89,11 @@ def flank_laminae(x, population, fit, x_band, l0: float, depth: float, transects
     inward = np.array([slope, -1.0]) / norm  # normal to the flank, pointing down into the pile
     lo, hi = x_band
     xs = lo + (np.arange(transects) + 0.5) / transects * (hi - lo)
-    dim = np.asarray(x).shape[1]
-    out = []
-    for x0 in xs:
-        origin = np.array([x0, slope * x0 + intercept])
-        xx = np.asarray(x, float)
-        if dim == 3:  # project onto the x-z plane
-            xx = xx[:, [0, 2]]
-        out.append(laminae_along_transect(xx, population, origin, inward, l0, depth,
-                                          half_width_l0 * l0, **kw))
+    xx = np.asarray(x, float)
+    if xx.shape[1] == 3:  # project onto the x-z plane
+        xx = xx[:, [0, 2]]
+    out = [laminae_along_transect(xx, population, np.array([x0, slope * x0 + intercept]), inward,
+                                  l0, depth, half_width_l0 * l0, **kw) for x0 in xs]
     counts = [t["laminae"] for t in out]
     return {"transects": out, "laminae_mean": float(np.mean(counts)) if counts else 0.0,
             "laminae_max": int(max(counts)) if counts else 0}

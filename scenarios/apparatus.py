@@ -99,6 +99,15 @@ def layer_index(x: np.ndarray, p: ApparatusParams, layers: int) -> np.ndarray:
     return np.clip(k, 0, layers - 1)
 
 
+def layered_fill(p: ApparatusParams, materials, layers: int) -> list[ParticleBlock]:
+    """The fill cut into ``layers`` layers of equal thickness, layer k (0 at the bottom) holding
+    material k mod (number of materials)."""
+    x = fill_lattice(p)
+    k = layer_index(x, p, layers) % len(materials)
+    return [ParticleBlock(m.name, x[k == q], f"layers of {m.name}") for q, m in enumerate(materials)
+            if np.any(k == q)]
+
+
 def in_container(x: np.ndarray, p: ApparatusParams) -> np.ndarray:
     """Mask of the points inside the container (above its floor, between its side walls)."""
     return (x[:, -1] > p.drop_height) & (np.abs(x[:, 0]) < p.container_width / 2)

@@ -25,13 +25,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from multiphase_mps import InputError, ParticleBlock, Probe, Scene, load_material, param
+from multiphase_mps import InputError, Probe, Scene, load_material, param
 from multiphase_mps.mixing import flank_laminae, segregation_index
 from multiphase_mps.operators import MATERIAL
 from multiphase_mps.pile import repose, speed_stats
 
 from .apparatus import (ApparatusParams, below_container, build_apparatus, container_history,
-                        fill_lattice, in_container, layer_index, pile_and_flight)
+                        in_container, layered_fill, pile_and_flight)
 from .common import script_main
 
 NAME = "lamination"
@@ -86,14 +86,6 @@ def population_materials(p: Params):
     return mats
 
 
-def layered_fill(p: Params, materials) -> list[ParticleBlock]:
-    """The fill cut into ``p.layers`` layers, layer k holding population k mod (populations)."""
-    x = fill_lattice(p)
-    k = layer_index(x, p, p.layers) % len(materials)
-    return [ParticleBlock(m.name, x[k == q], f"layers of {m.name}") for q, m in enumerate(materials)
-            if np.any(k == q)]
-
-
 class StreamMixing:
     """Probe: segregation index of the grains falling under the container (speed above 0.2 m/s)."""
 
@@ -118,7 +110,7 @@ class StreamMixing:
 def build_scene(p: Params) -> Scene:
     mats = population_materials(p)
     stream = StreamMixing(p)
-    return build_apparatus(p, NAME, mats, layered_fill(p, mats),
+    return build_apparatus(p, NAME, mats, layered_fill(p, mats, p.layers),
                            probes=[Probe("stream_segregation", stream, every=0.05)],
                            info={"stream": stream})
 

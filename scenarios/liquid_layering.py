@@ -22,15 +22,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from multiphase_mps import InputError, ParticleBlock, Probe, Scene, load_material, param
+from multiphase_mps import InputError, Probe, Scene, load_material, param
 from multiphase_mps.config import MAX_DENSITY_RATIO
 from multiphase_mps.mixing import interface, layering_disorder
 from multiphase_mps.operators import MATERIAL
 from multiphase_mps.pile import repose, speed_stats
 
-from .apparatus import (ApparatusParams, build_apparatus, container_history, fill_lattice,
-                        in_container, layer_index)
-from .common import script_main
+from .apparatus import (ApparatusParams, below_container, build_apparatus, container_history,
+                        in_container, layered_fill)
+from .common import script_main, stacked_fluid_stabilization
 
 NAME = "liquid_layering"
 DESCRIPTION = "three liquids dumped as six layers separate into flat layers ordered by density"
@@ -47,8 +47,7 @@ class Params(ApparatusParams):
                       lo=0.0, hi=10.0)
     layers: int = param(6, "", "number of horizontal fill layers (cycling through the liquids)",
                         lo=1, hi=1000)
-    ds_distance: float = param(1.0, "l0", "pair stabilisation below this distance (0: off); on by "
-                               "default for stacked fluids (see two_layer_hydrostatic)", lo=0.0, hi=1.0)
+    ds_distance: float = stacked_fluid_stabilization()
 
     def __post_init__(self):
         super().__post_init__()
@@ -72,10 +71,7 @@ class Params(ApparatusParams):
 def build_scene(p: Params) -> Scene:
     mats = [load_material("water", {"density": rho, "kinematic_viscosity": p.nu},
                           name=f"liquid_{k + 1}_{rho:g}") for k, rho in enumerate(p.density_values)]
-    x = fill_lattice(p)
-    k = layer_index(x, p, p.layers) % len(mats)
-    blocks = [ParticleBlock(m.name, x[k == q], f"layers of {m.name}") for q, m in enumerate(mats)
-              if np.any(k == q)]
+    blocks = layered_fill(p, mats, p.layers)
 
     def rms_speed(sim):
         a = sim.state.arrays
@@ -88,7 +84,7 @@ def build_scene(p: Params) -> Scene:
         a = sim.state.arrays
         r = (a["kind"] == MATERIAL)
         x = a["x"][r]
-        out = x[:, -1] < p.drop_height  # only what has left the container
+        out = below_container(x, p)  # only what has left the container
         if out.sum() < 10:
             return float("nan")
         return layering_disorder(x[out], rank[a["mat"][r][out]], p.l0)
@@ -111,7 +107,7 @@ def postprocess(result) -> dict:
     a = sim.state.arrays
     rows = a["kind"] == MATERIAL
     x, v, mat = a["x"][rows], a["v"][rows], a["mat"][rows]
-    below = x[:, -1] < p.drop_height
+    below = below_container(x, p)
     rho = np.array([m.density for m in sim.materials])
     order = np.argsort(-rho)  # heaviest first
     heights = {sim.materials[q].name: float(x[below & (mat == q), -1].mean())

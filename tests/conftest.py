@@ -5,6 +5,10 @@ import os
 import subprocess
 import sys
 
+# first: the package sets one BLAS thread before numpy loads (see multiphase_mps/__init__.py);
+# imported after numpy, as before, the suite ran with BLAS threads fighting numba's workers
+import multiphase_mps  # noqa: F401  isort: skip
+
 import numpy as np
 import pytest
 

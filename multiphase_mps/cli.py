@@ -69,7 +69,8 @@ def _cmd_run(args, argv) -> int:
 
         mod = registry.scenario(args.scenario)
         times = list(getattr(mod, "SNAPSHOT_TIMES", ())) + [res.sim.state.time]
-        ok, msg = render_in_subprocess(res.out_dir, times, pile=getattr(mod, "PILE_METRIC", None))
+        ok, msg = render_in_subprocess(res.out_dir, times, pile=getattr(mod, "PILE_METRIC", None),
+                                       populations=getattr(mod, "POPULATION_PLOTS", False))
         print(msg if ok else f"warning: {msg}", file=sys.stderr if not ok else sys.stdout)
         plot = getattr(mod, "plot", None)
         if ok and plot is not None:

@@ -15,6 +15,14 @@ from pathlib import Path
 import numpy as np
 
 
+def _nearest_frames(frames, times) -> list[int]:
+    """Indices of the frames nearest to ``times`` (all frames if None), ascending, no repeats."""
+    if not times:
+        return list(range(len(frames)))
+    ft = np.array([t for t, _ in frames])
+    return sorted({int(np.argmin(np.abs(ft - t))) for t in times})
+
+
 def render_frames(run_dir: Path, times: list[float] | None = None, color_by: str = "material") -> list[Path]:
     """Render the frames nearest to ``times`` (all frames if None) to ``run_dir/snapshots``."""
     os.environ.setdefault("PYVISTA_OFF_SCREEN", "true")
@@ -25,11 +33,7 @@ def render_frames(run_dir: Path, times: list[float] | None = None, color_by: str
 
     run_dir = Path(run_dir)
     frames = read_pvd(run_dir)
-    if times:
-        ft = np.array([t for t, _ in frames])
-        chosen = sorted({int(np.argmin(np.abs(ft - t))) for t in times})
-    else:
-        chosen = list(range(len(frames)))
+    chosen = _nearest_frames(frames, times)
     snap = run_dir / "snapshots"
     snap.mkdir(exist_ok=True)
     summary = json.loads((run_dir / "summary.json").read_text())
@@ -109,15 +113,63 @@ def render_pile(run_dir: Path, key: str = "pile") -> Path | None:
     return out
 
 
+def render_populations(run_dir: Path, times: list[float] | None = None) -> list[Path]:
+    """One PNG per chosen frame with a panel per material, that material highlighted (paper Fig. 12).
+
+    In panel k the particles of material k are coloured, the other materials light grey and the
+    walls dark grey, so each grain population's laminae can be read on their own. 2D only.
+    """
+    os.environ.setdefault("PYVISTA_OFF_SCREEN", "true")
+    os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
+    import pyvista as pv
+
+    from .output import read_frame, read_pvd
+
+    run_dir = Path(run_dir)
+    summary = json.loads((run_dir / "summary.json").read_text())
+    mats = [m for m in summary.get("materials", []) if m.get("kind") != "wall"]
+    if summary.get("dim", 2) != 2 or len(mats) < 2:
+        return []
+    frames = read_pvd(run_dir)
+    snap = run_dir / "snapshots"
+    snap.mkdir(exist_ok=True)
+    colours = ["tab:red", "tab:blue", "tab:green", "tab:orange", "tab:purple", "tab:brown"]
+    out = []
+    for k in _nearest_frames(frames, times):
+        t, path = frames[k]
+        f = read_frame(path)
+        pts = f["points"]
+        wall = f["is_boundary"] == 1
+        p = pv.Plotter(off_screen=True, shape=(len(mats), 1), window_size=(1000, 320 * len(mats)))
+        for row, m in enumerate(mats):
+            p.subplot(row, 0)
+            mine = ~wall & (f["material"] == m["index"])
+            others = ~wall & ~mine
+            for sel, colour, size in ((wall, "dimgray", 2), (others, "lightgray", 3),
+                                      (mine, colours[row % len(colours)], 4)):
+                if sel.any():
+                    p.add_points(pts[sel], color=colour, point_size=size)
+            p.add_text(f"{m['name']}  t = {t:.3f} s", font_size=10)
+            p.view_xz()
+        name = snap / f"populations_{k:05d}_t{t:.3f}.png"
+        p.screenshot(str(name))
+        p.close()
+        out.append(name)
+    return out
+
+
 def render_in_subprocess(run_dir: Path, times: list[float] | None, timeout: float = 600,
-                         pile: str | None = None) -> tuple[bool, str]:
+                         pile: str | None = None, populations: bool = False) -> tuple[bool, str]:
     """Render in a child process (a missing GL stack cannot crash the run); returns (ok, message).
 
     ``pile``: also draw the final pile with its fitted flanks from the summary metric of that name.
+    ``populations``: also draw each material on its own (:func:`render_populations`).
     """
     args = [sys.executable, "-m", "multiphase_mps.render", str(run_dir)]
     if pile:
         args += ["--pile", pile]
+    if populations:
+        args += ["--populations"]
     if times:
         args += ["--times", ",".join(f"{t:g}" for t in times)]
     try:
@@ -139,9 +191,12 @@ def main(argv=None) -> int:
     ap.add_argument("--times", default="")
     ap.add_argument("--color-by", default="material")
     ap.add_argument("--pile", default="", help="summary metric holding a pile analysis to draw")
+    ap.add_argument("--populations", action="store_true", help="also one panel per material")
     a = ap.parse_args(argv)
     times = [float(t) for t in a.times.split(",") if t] or None
     paths = render_frames(Path(a.run_dir), times, a.color_by)
+    if a.populations:
+        paths += render_populations(Path(a.run_dir), times)
     if a.pile:
         extra = render_pile(Path(a.run_dir), a.pile)
         if extra is not None:

@@ -36,6 +36,7 @@ from .common import script_main
 
 NAME = "lamination"
 DESCRIPTION = "three grain populations dumped as six layers sort into density-specific laminae"
+POPULATION_PLOTS = True  # --plot also draws each population on its own (paper Fig. 12)
 SNAPSHOT_TIMES = (1.0, 5.0, 10.0)
 PILE_METRIC = "pile"
 NEIGHBOURHOOD = 2.1  # [l0] radius of the segregation index: one MPS neighbourhood

@@ -34,6 +34,7 @@ from .common import script_main, stacked_fluid_stabilization
 
 NAME = "liquid_layering"
 DESCRIPTION = "three liquids dumped as six layers separate into flat layers ordered by density"
+POPULATION_PLOTS = True  # --plot also draws each population on its own (paper Fig. 12)
 SNAPSHOT_TIMES = (1.0, 2.5, 5.0)
 SETTLED_RMS = 0.02  # at rest: RMS speed below this share of the a-priori velocity scale
 LAYERED = 0.25      # layered: fewer than this share of the liquid out of density order

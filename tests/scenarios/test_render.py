@@ -25,3 +25,20 @@ def test_plot_writes_snapshots(tmp_path):
     pngs = sorted((out / "snapshots").glob("*.png"))
     assert len(pngs) >= 2
     assert all(p.stat().st_size > 5000 for p in pngs)
+
+
+@pytest.mark.skipif(not _can_render(), reason="no off-screen OpenGL (apt-get install libegl1 libgl1)")
+def test_plot_of_a_mixture_draws_each_population_on_its_own(tmp_path):
+    """lamination --plot: besides the snapshots, one populations_*.png per chosen time (Fig. 12);
+    a one-material scene (the dam break above) gets none."""
+    out = tmp_path / "run"
+    r = run_mps(["run", "lamination", "--out", str(out), "--set", "l0=0.01", "--set", "end_time=0.1",
+                 "--set", "frame_dt=0.05", "--plot", "--quiet"])
+    assert r.returncode == 0, r.stderr
+    panels = sorted((out / "snapshots").glob("populations_*.png"))
+    assert len(panels) >= 1 and all(p.stat().st_size > 5000 for p in panels)
+    single = tmp_path / "water"
+    r = run_mps(["run", "dam_break", "--out", str(single), "--set", "l0=0.01", "--set", "end_time=0.05",
+                 "--set", "frame_dt=0.05", "--plot", "--quiet"])
+    assert r.returncode == 0, r.stderr
+    assert not list((single / "snapshots").glob("populations_*.png"))

@@ -31,6 +31,16 @@ material (incompressible packing) and add two terms (Kim et al., section 2; meth
    (see ``granular_kernels.friction_sweeps``) so that many contacts cannot overshoot together.
    Against a wall particle the grain's ``wall_mu`` applies (default: its own ``mu``).
 
+3. **Drag in a liquid** (EXPLICIT, only when the scene has a fluid and a grain has
+   ``grain_diameter`` > 0; method.md section 3 "Drag"): each grain relaxes towards the weighted
+   mean velocity of its fluid neighbours, ``du = (u_f - u)(1 - exp(-k dt))`` (exact for a
+   frozen ``u_f``, so stable at any dt), with the Richardson-Zaki law written as a drag rate
+   ``k = (rho_s - rho_f) g / (rho_s w0 (1 - c)^(n - 1))``: ``w0`` of Ferguson & Church (2004)
+   for the physical diameter, ``n`` of Rowe (1987), ``c`` the grain share of the neighbourhood.
+   The grain's momentum change goes back to those fluid neighbours (momentum conserved). In a
+   liquid the accumulated weight counts the buoyant weight ``(rho_j - rho_fluid) g``
+   (``drag_kernels``).
+
 **Scaling of mu.** ``paper`` uses the equations as written. Summed over the neighbours of a
 lattice, they resist shear on a horizontal plane with ``tau = K mu sigma_n``: per particle column
 the pairs crossing the plane give ``K = sum_{o_z<0} |o_z| sin(theta) sqrt(1 - e_x^2)`` over the
@@ -55,12 +65,17 @@ scaling : str
     ``paper`` (default) or ``coulomb``.
 friction_sweeps : int
     Largest number of Gauss-Seidel sweeps per step, [1, 10000].
+grain_diameter : float
+    Physical grain diameter d_g [m], [0, 0.1], for the drag in a liquid; 0 (default): no drag.
 collision_distance, restitution
     The collision model's ``a`` [l0] and ``b``; grains use the paper's 0.97 and 0.2.
 
 References
 ----------
 Kim K.S., Kim M.H., Jang H., Cho H. (2018), Comput. Model. Eng. Sci., the source paper: Eqs. 7-11.
+Richardson J.F., Zaki W.N. (1954), Trans. Inst. Chem. Eng. 32:35-53.
+Ferguson R.I., Church M. (2004), J. Sediment. Res. 74:933-937.
+Rowe P.N. (1987), Chem. Eng. Sci. 42:2795-2796.
 Jean M. (1999), The non-smooth contact dynamics method, Comput. Methods Appl. Mech. Engrg.
 177:235-257 (projected Gauss-Seidel for frictional contact impulses).
 """
@@ -76,6 +91,7 @@ from multiphase_mps.material import MaterialModel, SceneInfo
 from multiphase_mps.params import Parameter
 from multiphase_mps.terms import FieldSpec, Form, Stage, Term
 
+from . import drag_kernels as dk
 from . import granular_kernels as gk
 
 COLUMN_GAP = 1.5  # [l0] a larger gap in a column ends it (method.md section 3)
@@ -115,8 +131,13 @@ def _frame(g_hat: np.ndarray) -> np.ndarray:
     return np.stack([t1, t2])
 
 
-def accumulated_weight(x, kind, mat, is_granular_mat, weight_of_mat, start, nbr, gravity, l0, r_f, out):
-    """Fill ``out`` with p_h [N/m^3] for grains and wall particles (0 elsewhere); paper Eq. 8."""
+def accumulated_weight(x, kind, mat, is_granular_mat, weight_of_mat, start, nbr, gravity, l0, r_f, out,
+                       ambient_density=None):
+    """Fill ``out`` with p_h [N/m^3] for grains and wall particles (0 elsewhere); paper Eq. 8.
+
+    ``ambient_density`` [kg/m^3] per particle (0 where no liquid is near): an immersed grain
+    weighs ``(rho_j - rho_fluid) g`` (method.md section 3, buoyant weight).
+    """
     g = float(np.linalg.norm(gravity))
     g_hat = gravity / g
     h = np.ascontiguousarray(-(x @ g_hat))
@@ -131,6 +152,8 @@ def accumulated_weight(x, kind, mat, is_granular_mat, weight_of_mat, start, nbr,
     gk.column_tops(h, up, order, top)
     src = np.flatnonzero(is_grain)
     w = weight_of_mat[mat[src]]
+    if ambient_density is not None:
+        w = w - g * ambient_density[src]
     vals = np.empty(query.shape[0])
     if x.shape[1] == 2:
         gk.window_sums_2d(np.ascontiguousarray(s[src, 0]), h[src], w, np.ascontiguousarray(s[query, 0]),
@@ -160,12 +183,16 @@ class Granular(MaterialModel):
                   "friction tan(phi)", type=str, choices=("paper", "coulomb")),
         Parameter("friction_sweeps", 100, "", "largest number of Gauss-Seidel friction sweeps per step",
                   type=int, lo=1, hi=10000),
+        Parameter("grain_diameter", 0.0, "m", "physical grain diameter d_g for the drag in a liquid "
+                  "(0: no drag)", lo=0.0, hi=0.1),
     )
     collision_defaults = MappingProxyType({"collision_distance": 0.97, "restitution": 0.2})
     mixing = MappingProxyType({
         "mu": "arithmetic mean (mu_i + mu_j)/2 between grains (paper Eq. 7); wall_mu of the grain "
               "against a wall; no friction against a fluid",
         "r_f": "the scene's first granular material's value for the column sum",
+        "grain_diameter": "drag against the weighted mean of the fluid neighbours (velocity, density, "
+                          "viscosity); its reaction goes back to those fluid particles",
         "collision": "arithmetic mean of a and b; the material's own against a wall",
     })
 
@@ -196,12 +223,21 @@ class Granular(MaterialModel):
         def granular_mask(ctx):
             return np.array([n in grains for n in ctx.material_names] + [False])
 
+        fluids = scene.names_of_kind("fluid")
+        # the grains' fluid surroundings at x^n, found once per step by the weight pass (PREPARE)
+        # and read by the drag (EXPLICIT, same step, same neighbour list and velocities)
+        surroundings = {}
+
         def weight_run(ctx):
             g = float(np.linalg.norm(ctx.gravity))
-            weight = ctx.table("density") * g  # in air; buoyant weight comes with drag
+            weight = ctx.table("density") * g
             nbr = ctx.nbr
+            ambient = None
+            if fluids:  # immersed grains weigh their buoyant weight
+                surroundings.update(self._surroundings(ctx, grains, fluids))
+                ambient = surroundings["rho_fluid"]
             accumulated_weight(ctx.x, ctx.kind, ctx.mat, granular_mask(ctx), weight, nbr.start,
-                               nbr.j, ctx.gravity, ctx.lattice.l0, r_f, ctx.accumulated_weight)
+                               nbr.j, ctx.gravity, ctx.lattice.l0, r_f, ctx.accumulated_weight, ambient)
 
         def friction_run(ctx):
             nbr = ctx.nbr
@@ -240,6 +276,29 @@ class Granular(MaterialModel):
         params = {"mu": {m.name: m.values["mu"] for m in mats},
                   "wall_mu": {m.name: m.wall_mu for m in mats},
                   "r_f": r_f, "scaling": self.values["scaling"], "K_bulk": k_bulk, "K_wall": k_wall}
+        terms = []
+        drag_on = bool(fluids) and any(m.values["grain_diameter"] > 0 for m in mats)
+        if drag_on:
+            def drag_run(ctx):
+                sur = surroundings
+                g = float(np.linalg.norm(ctx.gravity))
+                dest = np.concatenate([ctx.indices(n) for n in grains])
+                dv = np.zeros_like(ctx.v)
+                dk.drag_on_grains(dest, ctx.v, ctx.rho, ctx.mat, ctx.table("grain_diameter"), g,
+                                  ctx.dt, sur["wsum"], sur["u_fluid"], sur["rho_fluid"],
+                                  sur["nu_fluid"], sur["conc"], ctx.acc, dv)
+                nbr = ctx.nbr
+                fluid_rows = np.concatenate([ctx.indices(n) for n in fluids])
+                dk.drag_reaction_on_fluid(fluid_rows, ctx.inv_mass, ctx.mat, ctx.kind,
+                                          granular_mask(ctx), nbr.start, nbr.j, nbr.w, sur["wsum"],
+                                          dv, ctx.dt, ctx.acc)
+
+            terms.append(Term(
+                key="granular.drag", stage=Stage.EXPLICIT, material=self.name, group=grains + fluids,
+                run=drag_run, sources=grains + fluids, form=Form.PAIR, reads=("v", "x"),
+                writes=("acc",), doc="Richardson-Zaki drag from the slip to the fluid neighbours, "
+                "exact relaxation; reaction on the fluid",
+                parameters={"grain_diameter": {m.name: m.values["grain_diameter"] for m in mats}}))
         return [
             Term(key="granular.accumulated_weight", stage=Stage.PREPARE, material=self.name,
                  group=grains, run=weight_run, sources=grains + ("wall",), form=Form.SCENE,
@@ -250,4 +309,21 @@ class Granular(MaterialModel):
                  run=friction_run, sources=grains + ("wall",), form=Form.PAIR,
                  reads=("v", "acc_last", "accumulated_weight"), writes=("v",),
                  doc="static friction of Eqs. 7, 9-11 on u**, projected Gauss-Seidel", parameters=params),
-        ]
+        ] + terms
+
+    @staticmethod
+    def _surroundings(ctx, grains, fluids) -> dict:
+        """Fluid neighbourhood of every grain (:func:`drag_kernels.fluid_surroundings`)."""
+        n, dim = ctx.x.shape
+        names = ctx.material_names
+        is_fluid = np.array([m in fluids for m in names] + [False])
+        is_grain = np.array([m in grains for m in names] + [False])
+        out = {"wsum": np.zeros(n), "u_fluid": np.zeros((n, dim)), "rho_fluid": np.zeros(n),
+               "nu_fluid": np.zeros(n), "conc": np.zeros(n)}
+        dest = np.concatenate([ctx.indices(m) for m in grains])
+        nbr = ctx.nbr
+        dk.fluid_surroundings(dest, ctx.v, ctx.rho, ctx.mat, ctx.kind, is_fluid, is_grain,
+                              ctx.table("kinematic_viscosity"), nbr.start, nbr.j, nbr.w,
+                              out["wsum"], out["u_fluid"], out["rho_fluid"], out["nu_fluid"],
+                              out["conc"])
+        return out

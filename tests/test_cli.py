@@ -82,6 +82,9 @@ def _bad(tmp_path, args, field):
     (["liquid_layering", "--set", "densities=4000,1"], "densities"),
     (["droplet", "--set", "material=water"], "material"),
     (["droplet", "--set", "sigma=-0.1"], "sigma"),
+    (["sediment_into_water", "--set", "concentration=0.9"], "concentration"),
+    (["sediment_into_water", "--set", "material=grains_mu02"], "material"),
+    (["sediment_into_water", "--set", "fluid=sand_1mm"], "fluid"),
 ])
 def test_bad_input_is_one_line_exit_2_nothing_written(tmp_path, args, field):
     line = _bad(tmp_path, args, field)

@@ -1,4 +1,4 @@
-"""The ``mps`` command line: ``mps run SCENARIO [...]`` and ``mps list``.
+"""The ``mps`` command line: ``mps run SCENARIO [...]``, ``mps run --resume DIR`` and ``mps list``.
 
 Bad input is one line on stderr naming the field and the allowed range, exit code 2, no
 traceback, nothing written. A run stopped by the blow-up detection exits 3; Ctrl-C exits 130.
@@ -55,19 +55,54 @@ def _cmd_list(args) -> int:
     return 0
 
 
+def _resume(args, argv, sets, log):
+    """``mps run [SCENARIO] --resume DIR [--set end_time=T]``: continue a stopped or killed run."""
+    import json
+
+    from .run import resume
+
+    run_dir = Path(args.resume)
+    for flag, given in (("--out", args.out), ("--overwrite", args.overwrite),
+                        ("--unsafe-dt", args.unsafe_dt)):
+        if given:
+            raise InputError(flag, "not allowed with --resume: the run continues in its own folder "
+                                   "with its own settings")
+    other = sorted(set(sets) - {"end_time"})
+    if other:
+        raise InputError(other[0], "cannot change on --resume; allowed: --set end_time=VALUE only")
+    if args.scenario is not None:
+        try:
+            recorded = json.loads((run_dir / "summary.json").read_text()).get("scenario")
+        except (OSError, ValueError):
+            recorded = None
+        if recorded is not None and recorded != args.scenario:
+            raise InputError("scenario", f"{run_dir} is a run of {recorded!r}, not {args.scenario!r}")
+    return resume(run_dir, sets.get("end_time"), progress=not args.quiet, max_steps=args.max_steps,
+                  command=["mps"] + list(argv), log=log, checkpoint_wall_s=args.checkpoint_every)
+
+
 def _cmd_run(args, argv) -> int:
     from .render import render_in_subprocess
     from .run import simulate
 
     sets = _parse_sets(args.set)
-    out = Path(args.out) if args.out else Path("runs") / f"{args.scenario}_{time.strftime('%Y%m%d-%H%M%S')}"
-    res = simulate(args.scenario, sets, out, overwrite=args.overwrite, unsafe_dt=args.unsafe_dt,
-                   progress=not args.quiet, max_steps=args.max_steps,
-                   command=["mps"] + list(argv), log=(lambda *a, **k: None) if args.quiet else print)
+    log = (lambda *a, **k: None) if args.quiet else print
+    if args.checkpoint_every <= 0:
+        raise InputError("--checkpoint-every", f"got {args.checkpoint_every:g}; allowed (0, inf) seconds")
+    if args.resume:
+        res = _resume(args, argv, sets, log)
+    elif args.scenario is None:
+        raise InputError("scenario", "missing; allowed: a name from `mps list`, or --resume DIR")
+    else:
+        out = Path(args.out) if args.out else \
+            Path("runs") / f"{args.scenario}_{time.strftime('%Y%m%d-%H%M%S')}"
+        res = simulate(args.scenario, sets, out, overwrite=args.overwrite, unsafe_dt=args.unsafe_dt,
+                       progress=not args.quiet, max_steps=args.max_steps,
+                       command=["mps"] + list(argv), log=log, checkpoint_wall_s=args.checkpoint_every)
     if args.plot and res.out_dir is not None and res.status != "unstable":
         from . import registry
 
-        mod = registry.scenario(args.scenario)
+        mod = registry.scenario(res.scenario)
         times = list(getattr(mod, "SNAPSHOT_TIMES", ())) + [res.sim.state.time]
         ok, msg = render_in_subprocess(res.out_dir, times, pile=getattr(mod, "PILE_METRIC", None),
                                        populations=getattr(mod, "POPULATION_PLOTS", False))
@@ -84,7 +119,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="mps", description="multiphase-mps: grains and liquids with MPS")
     sub = ap.add_subparsers(dest="command", required=True)
     r = sub.add_parser("run", help="run a scenario")
-    r.add_argument("scenario")
+    r.add_argument("scenario", nargs="?", help="a scenario from `mps list` (optional with --resume)")
     r.add_argument("--out", help="output folder (default: runs/SCENARIO_TIMESTAMP)")
     r.add_argument("--set", action="append", metavar="NAME=VALUE", default=[],
                    help="set a scenario parameter (repeatable); `mps list --details` lists them")
@@ -92,6 +127,10 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--overwrite", action="store_true", help="reuse an output folder that holds files")
     r.add_argument("--unsafe-dt", action="store_true", help="let a fixed dt pass its stability limit")
     r.add_argument("--max-steps", type=int, default=None, help="stop after this many steps")
+    r.add_argument("--resume", metavar="DIR",
+                   help="continue the stopped or killed run in DIR from its checkpoint")
+    r.add_argument("--checkpoint-every", type=float, default=60.0, metavar="SECONDS",
+                   help="wall seconds between checkpoints besides the one after every frame (60)")
     r.add_argument("--quiet", action="store_true", help="no progress bar or tables")
     lst = sub.add_parser("list", help="list scenarios and materials")
     lst.add_argument("--details", action="store_true", help="every parameter with unit and range")

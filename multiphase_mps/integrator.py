@@ -358,6 +358,13 @@ class Simulation:
         if bad.any():
             raise SimulationUnstable("nan", st.step + 1, t_end, ids[bad], "finite x, u and p",
                                      f"{int(bad.sum())} particles with NaN or Inf")
+        crowded = a["n"][rows] > self.cfg.density_bound * self.lattice.n0
+        if crowded.any():
+            raise SimulationUnstable(
+                "number_density", st.step + 1, t_end, ids[crowded],
+                f"n <= {self.cfg.density_bound:g} n0 = {self.cfg.density_bound * self.lattice.n0:.4g}",
+                f"number density collapse: max n = {a['n'][rows].max() / self.lattice.n0:.3f} n0 "
+                f"on {int(crowded.sum())} particles")
         speed2 = np.einsum("ij,ij->i", v, v)
         vmax = float(np.sqrt(speed2.max())) if speed2.size else 0.0
         if vmax > self.speed_bound:
@@ -398,16 +405,35 @@ class Simulation:
         self.ppe_iterations = 0
         self.ppe_max_iterations = 0
 
+    def counters(self) -> dict:
+        """The run's counters (per-term calls, seconds and work, collisions, PPE, timers)."""
+        return {"terms": [[pt.calls, pt.seconds, pt.work] for pt in self.plan.terms],
+                "collisions": self.collisions, "ppe_iterations": self.ppe_iterations,
+                "ppe_max_iterations": self.ppe_max_iterations, "timers": dict(self.timers.seconds),
+                "regrowths": [self.nl_old.regrowths, self.nl_new.regrowths]}
+
+    def restore_counters(self, c: dict) -> None:
+        for pt, (calls, seconds, work) in zip(self.plan.terms, c["terms"]):
+            pt.calls, pt.seconds, pt.work = int(calls), float(seconds), float(work)
+        self.collisions = int(c["collisions"])
+        self.ppe_iterations = int(c["ppe_iterations"])
+        self.ppe_max_iterations = int(c["ppe_max_iterations"])
+        self.timers.seconds.clear()
+        self.timers.seconds.update({k: float(v) for k, v in c["timers"].items()})
+        self.nl_old.regrowths, self.nl_new.regrowths = (int(r) for r in c["regrowths"])
+
     def warmup(self) -> float:
-        """Compile every kernel by running one step on a copy; returns the seconds it took."""
+        """Compile every kernel by running one step on a copy; returns the seconds it took.
+
+        The state and the counters are those from before the call."""
         t0 = time.perf_counter()
-        saved = self.state.copy()
+        saved, kept = self.state.copy(), self.counters()
         try:
             self.step()
         except SimulationUnstable:
             pass
         self.state = saved
-        self.reset_counters()
+        self.restore_counters(kept)
         return time.perf_counter() - t0
 
     def energy_budget(self) -> dict:

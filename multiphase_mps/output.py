@@ -88,6 +88,22 @@ class VTKWriter:
         self._write_pvd()
         return path
 
+    def reopen(self, next_frame: int) -> None:
+        """Continue a series: keep the frames numbered below ``next_frame``, drop later ones.
+
+        A run killed after writing a frame but before its checkpoint has one frame more than the
+        checkpoint knows; the resumed run writes it again, identical."""
+        kept = []
+        if (self.out / "frames.pvd").exists():
+            for t, path in read_pvd(self.out):
+                if int(path.stem.split("_")[-1]) < next_frame:
+                    kept.append((t, f"frames/{path.name}"))
+        for path in self.frames_dir.glob("frame_*.vtp"):
+            if int(path.stem.split("_")[-1].split(".")[0]) >= next_frame:
+                path.unlink()
+        self.entries = kept
+        self._write_pvd()
+
     def _write_pvd(self) -> None:
         lines = ['<?xml version="1.0"?>',
                  '<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">',

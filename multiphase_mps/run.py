@@ -7,6 +7,7 @@ and keep the frames and a final state.
 """
 from __future__ import annotations
 
+import json
 import math
 import os
 import signal
@@ -18,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__, registry
+from .checkpoint import CHECKPOINT, Progress, load_checkpoint, save_checkpoint
 from .config import SolverConfig
 from .errors import InputError, SimulationUnstable
 from .integrator import Simulation
@@ -113,33 +115,37 @@ def particle_counts(sim: Simulation) -> dict:
     return counts
 
 
-class _Stop(Exception):
-    pass
-
-
-def simulate(scenario: str, overrides: dict[str, str] | None = None, out: Path | None = None,
-             overwrite: bool = False, unsafe_dt: bool = False, progress: bool = True,
-             max_steps: int | None = None, params=None, command: list[str] | None = None,
-             log=print) -> RunResult:
-    """Run a scenario; returns a :class:`RunResult` (``out=None``: nothing is written)."""
-    mod, params, sim = prepare(scenario, overrides, unsafe_dt, params)
-    if out is not None:
-        out = Path(out)
-        check_out_dir(out, overwrite)
-    # ---------------------------------------------------------------- nothing written before here
-    res = RunResult(scenario, params, sim, out)
-    log(f"multiphase-mps {__version__}: {scenario}, dim {sim.dim}, l0 = {sim.l0:.5g} m, "
-        f"{particle_counts(sim)['total']} particles ({', '.join(f'{k} {v}' for k, v in particle_counts(sim).items() if k != 'total')})")
-    log(str(sim.plan))
-    writer = None
-    base = {"schema_version": SCHEMA_VERSION, "project_version": __version__,
+def _base(scenario, params, sim, overrides, unsafe_dt, command) -> dict:
+    """The summary's fixed part: what was run, on what, with which settings."""
+    return {"schema_version": SCHEMA_VERSION, "project_version": __version__,
             "command_line": command or [], "scenario": scenario, "dim": sim.dim,
             "parameters": parameter_table(params), "materials": materials_table(sim),
             "particles": particle_counts(sim),
             "solver": {k: v for k, v in asdict(sim.cfg).items()},
             "lattice": asdict(sim.lattice),
             "velocity_scale": {"value": sim.scene.velocity_scale, "unit": "m/s",
-                               "basis": sim.scene.velocity_scale_basis}}
+                               "basis": sim.scene.velocity_scale_basis},
+            # what `mps run --resume DIR` needs to rebuild the same simulation
+            "overrides": dict(overrides or {}), "run_options": {"unsafe_dt": bool(unsafe_dt)}}
+
+
+def simulate(scenario: str, overrides: dict[str, str] | None = None, out: Path | None = None,
+             overwrite: bool = False, unsafe_dt: bool = False, progress: bool = True,
+             max_steps: int | None = None, params=None, command: list[str] | None = None,
+             log=print, checkpoint_wall_s: float = 60.0) -> RunResult:
+    """Run a scenario; returns a :class:`RunResult` (``out=None``: nothing is written).
+
+    With ``out``, a checkpoint (:mod:`multiphase_mps.checkpoint`) is written after every frame,
+    every ``checkpoint_wall_s`` seconds of wall time and when the run stops, so that
+    :func:`resume` can continue it.
+    """
+    mod, params, sim = prepare(scenario, overrides, unsafe_dt, params)
+    if out is not None:
+        out = Path(out)
+        check_out_dir(out, overwrite)
+    # ---------------------------------------------------------------- nothing written before here
+    base = _base(scenario, params, sim, overrides, unsafe_dt, command)
+    writer = None
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
         if overwrite:
@@ -147,22 +153,83 @@ def simulate(scenario: str, overrides: dict[str, str] | None = None, out: Path |
         (out / "plan.txt").write_text(str(sim.plan) + "\n")
         writer = VTKWriter(out, sim.plan.fields)
         write_json(out / "summary.json", {**base, "status": "running"})
-    res.compile_time = sim.warmup()
-    st = sim.state
+    prog = Progress({p.name: ([], []) for p in sim.scene.probes},
+                    {p.name: 0.0 for p in sim.scene.probes})
+    prog.compile_time = sim.warmup()
+    return _execute(mod, scenario, params, sim, out, writer, base, prog, fresh=True,
+                    progress=progress, max_steps=max_steps, log=log,
+                    checkpoint_wall_s=checkpoint_wall_s)
+
+
+def resume(run_dir: Path, end_time: str | None = None, progress: bool = True,
+           max_steps: int | None = None, command: list[str] | None = None, log=print,
+           checkpoint_wall_s: float = 60.0) -> RunResult:
+    """Continue the run in ``run_dir`` from its checkpoint, with the run's own parameters.
+
+    ``end_time`` (optional) extends or shortens the run; nothing else can change, since the
+    frames already written must stay those of one run. Frames written after the checkpoint (a run
+    killed between a frame and its checkpoint) are written again.
+    """
+    run_dir = Path(run_dir)
+    try:
+        old = json.loads((run_dir / "summary.json").read_text())
+        scenario, overrides = old["scenario"], dict(old["overrides"])
+        unsafe_dt = bool(old["run_options"]["unsafe_dt"])
+    except FileNotFoundError:
+        raise InputError("--resume", f"{run_dir} has no summary.json: not a run folder") from None
+    except (ValueError, KeyError, TypeError) as exc:
+        raise InputError("--resume", f"{run_dir}/summary.json lacks what a resume needs ({exc!r}); "
+                                     "a run written before resume support cannot be resumed") from None
+    if end_time is not None:
+        overrides["end_time"] = end_time
+    mod, params, sim = prepare(scenario, overrides, unsafe_dt)
+    prog = load_checkpoint(run_dir / CHECKPOINT, sim)
+    if sim.state.time >= params.end_time - 1e-12:
+        raise InputError("--resume", f"{run_dir} already reached t = {sim.state.time:g} s; allowed: "
+                                     f"an end_time past it (--set end_time=VALUE)")
+    # ---------------------------------------------------------------- nothing written before here
+    base = _base(scenario, params, sim, overrides, unsafe_dt, old.get("command_line"))
+    prog.resumed.append({"step": sim.state.step, "time": sim.state.time,
+                         "command_line": command or []})
+    writer = VTKWriter(run_dir, sim.plan.fields)
+    writer.reopen(sim.state.next_frame)
+    write_json(run_dir / "summary.json", {**base, "status": "running", "resumed": prog.resumed})
+    prog.compile_time += sim.warmup()
+    return _execute(mod, scenario, params, sim, run_dir, writer, base, prog, fresh=False,
+                    progress=progress, max_steps=max_steps, log=log,
+                    checkpoint_wall_s=checkpoint_wall_s)
+
+
+def _execute(mod, scenario, params, sim, out, writer, base, prog: Progress, fresh: bool, progress,
+             max_steps, log, checkpoint_wall_s) -> RunResult:
+    """The run loop shared by :func:`simulate` and :func:`resume`."""
+    res = RunResult(scenario, params, sim, out)
+    counts = particle_counts(sim)
+    log(f"multiphase-mps {__version__}: {scenario}, dim {sim.dim}, l0 = {sim.l0:.5g} m, "
+        f"{counts['total']} particles ({', '.join(f'{k} {v}' for k, v in counts.items() if k != 'total')})"
+        + ("" if fresh else f"; resumed at step {sim.state.step}, t = {sim.state.time:.6g} s"))
+    log(str(sim.plan))
     frame_dt = params.frame_dt
     end_time = params.end_time
-    probes = {p.name: ([], []) for p in sim.scene.probes}
-    next_probe = {p.name: 0.0 for p in sim.scene.probes}
+    probes = prog.series
 
     def sample():
+        st = sim.state
         for p in sim.scene.probes:
-            if st_now().time >= next_probe[p.name] - 1e-12:
-                probes[p.name][0].append(st_now().time)
+            if st.time >= prog.next_probe[p.name] - 1e-12:
+                probes[p.name][0].append(st.time)
                 probes[p.name][1].append(float(p.fn(sim)))
-                next_probe[p.name] = st_now().time + p.every
+                prog.next_probe[p.name] = st.time + p.every
 
-    def st_now():
-        return sim.state
+    last_checkpoint = [time.perf_counter()]
+
+    def checkpoint():
+        if out is None:
+            return
+        t0 = time.perf_counter()
+        save_checkpoint(out / CHECKPOINT, sim, prog)
+        last_checkpoint[0] = time.perf_counter()
+        sim.timers.add("output", last_checkpoint[0] - t0)
 
     def frame():
         if writer is None:
@@ -175,27 +242,39 @@ def simulate(scenario: str, overrides: dict[str, str] | None = None, out: Path |
     def due_frame() -> bool:
         return sim.state.time >= sim.state.next_frame * frame_dt - 1e-9 * frame_dt
 
-    old_term = signal.getsignal(signal.SIGTERM)
+    # Ctrl-C and SIGTERM ask the loop to stop between steps (never inside one, so that the final
+    # checkpoint is a whole step); a second Ctrl-C interrupts at once
+    stop = []
 
-    def _on_term(signum, _frame):
-        raise _Stop()
+    def _on_signal(signum, _frame):
+        if stop and signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        stop.append(signum)
 
-    try:
-        signal.signal(signal.SIGTERM, _on_term)
-    except ValueError:  # not in the main thread
-        pass
+    old_handlers = {}
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        try:
+            old_handlers[sig] = signal.signal(sig, _on_signal)
+        except ValueError:  # not in the main thread
+            pass
     bar = None
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=end_time, unit="s", unit_scale=False, file=sys.stderr,
+        bar = tqdm(total=end_time, initial=min(sim.state.time, end_time), unit="s",
+                   unit_scale=False, file=sys.stderr,
                    bar_format="{l_bar}{bar}| t={n:.3f}/{total:.3f} s [{elapsed}<{remaining}{postfix}]",
                    mininterval=0.5)
     t_start = time.perf_counter()
-    sample()
-    frame()
+    step0 = sim.state.step
+    if fresh:
+        sample()
+        frame()
+        checkpoint()
     try:
-        while st_now().time < end_time - 1e-12 and (max_steps is None or st_now().step < max_steps):
+        while sim.state.time < end_time - 1e-12 and (max_steps is None or sim.state.step < max_steps):
+            if stop:
+                raise KeyboardInterrupt
             # land exactly on the next frame time and on the end time (shortens one step)
             t_next = min(end_time, sim.state.next_frame * frame_dt)
             if sim.state.time + sim.state.dt > t_next - 1e-12 * frame_dt and t_next > sim.state.time:
@@ -205,43 +284,54 @@ def simulate(scenario: str, overrides: dict[str, str] | None = None, out: Path |
                 sample()
             if due_frame():
                 frame()
+                checkpoint()
+            elif out is not None and time.perf_counter() - last_checkpoint[0] > checkpoint_wall_s:
+                checkpoint()
             if bar is not None:
                 el = time.perf_counter() - t_start
                 bar.n = min(sim.state.time, end_time)
-                bar.set_postfix_str(f"{sim.state.step / max(el, 1e-9):.1f} steps/s", refresh=False)
+                bar.set_postfix_str(f"{(sim.state.step - step0) / max(el, 1e-9):.1f} steps/s",
+                                    refresh=False)
                 bar.update(0)
-        res.status = "completed" if st_now().time >= end_time - 1e-12 else "stopped at max_steps"
+        res.status = "completed" if sim.state.time >= end_time - 1e-12 else "stopped at max_steps"
     except SimulationUnstable as exc:
         res.status = "unstable"
         res.exit_code = 3
         res.diagnostic = exc.as_dict()
         log(f"error: {exc}")
-    except (KeyboardInterrupt, _Stop):
+    except KeyboardInterrupt:
         res.status = "interrupted"
         res.exit_code = 130
-        log("interrupted: keeping the frames written and the last state")
+        log("interrupted: keeping the frames written and the last state; "
+            f"`mps run --resume {out}` continues" if out is not None else "interrupted")
     finally:
         if bar is not None:
             bar.close()
-        try:
-            signal.signal(signal.SIGTERM, old_term)
-        except ValueError:
-            pass
-    res.wall_time = time.perf_counter() - t_start
+        for sig, h in old_handlers.items():
+            try:
+                signal.signal(sig, h)
+            except ValueError:
+                pass
+    prog.wall_time += time.perf_counter() - t_start
+    res.wall_time = prog.wall_time
+    res.compile_time = prog.compile_time
     res.probes = {k: (np.array(t), np.array(v)) for k, (t, v) in probes.items()}
     if writer is not None:
         if res.status == "unstable":
             sim.state.save(out / "last_good_state.npz")
         else:
-            sim.state.save(out / "state.npz")
             if res.status == "completed" and writer.entries[-1][0] < sim.state.time - 1e-12:
                 frame()  # the end time always has a frame
+            sim.state.save(out / "state.npz")
+        checkpoint()  # the state a resume continues from (after a blow-up: the last good one)
     if res.status in ("completed", "stopped at max_steps"):
         try:
             res.metrics = mod.postprocess(res) if hasattr(mod, "postprocess") else {}
         except Exception as exc:  # analysis must not lose the run
             res.metrics = {"error": f"postprocess failed: {exc!r}"}
     res.summary = summary(res, base)
+    if prog.resumed:
+        res.summary["resumed"] = prog.resumed
     if out is not None:
         write_json(out / "summary.json", res.summary)
     log(f"{res.status}: {sim.state.step} steps to t = {sim.state.time:.4g} s in {res.wall_time:.2f} s "

@@ -1,0 +1,86 @@
+"""Blow-up detection: each check stops the step it fails in, names the check, step, time,
+particles and limit, and leaves the state of the last good step (method: spoil one particle of a
+resting column, take one step)."""
+import numpy as np
+import pytest
+
+from multiphase_mps.errors import SimulationUnstable
+from multiphase_mps.operators import MATERIAL
+from multiphase_mps.run import prepare
+
+
+def column():
+    sim = prepare("hydrostatic", {"l0": "0.02", "end_time": "0.5", "settle_time": "0.1"})[2]
+    for _ in range(3):
+        sim.step()
+    return sim
+
+
+def deepest_particle(sim):
+    a = sim.state.arrays
+    rows = np.flatnonzero(a["kind"] == MATERIAL)
+    return rows[np.argmin(a["x"][rows, -1])]
+
+
+def spoil_nan(sim, i):
+    sim.state.arrays["v"][i, 0] = np.nan
+
+
+def spoil_speed(sim, i):
+    sim.state.arrays["v"][i, -1] = 50.0 * sim.scene.velocity_scale
+
+
+def spoil_crowd(sim, i):
+    a = sim.state.arrays
+    rows = np.flatnonzero(a["kind"] == MATERIAL)
+    centre = a["x"][i]
+    near = rows[np.argsort(np.linalg.norm(a["x"][rows] - centre, axis=1))[1:4]]
+    a["x"][near] = centre + 0.05 * sim.l0 * np.arange(1, 4)[:, None]  # three onto one
+    a["v"][near] = a["v"][i]
+
+
+def spoil_domain(sim, i):
+    lo, hi = sim.scene.domain
+    sim.state.arrays["x"][i] = hi + 2.0 * sim.l0
+
+
+def spoil_wall(sim, i):
+    s_lo, s_hi = sim.solids()[0]
+    sim.state.arrays["x"][i] = 0.5 * (s_lo + s_hi)
+    sim.state.arrays["v"][i] = 0.0
+
+
+def spoil_ppe(sim, i):
+    sim.ppe.maxiter = 1
+
+
+@pytest.mark.parametrize("spoil, check, names_particles", [
+    (spoil_nan, "nan", True), (spoil_speed, "speed", True), (spoil_crowd, "number_density", True),
+    (spoil_domain, "domain", True), (spoil_wall, "wall", True), (spoil_ppe, "ppe", False),
+])
+def test_each_check_stops_the_step_and_keeps_the_last_good_state(spoil, check, names_particles):
+    sim = column()
+    i = deepest_particle(sim)
+    pid = int(sim.state.arrays["id"][i])
+    spoil(sim, i)
+    before = sim.state.copy()
+    with pytest.raises(SimulationUnstable) as info:
+        sim.step()
+    e = info.value
+    assert e.check == check, str(e)
+    assert e.step == before.step + 1 and e.time == pytest.approx(before.time + before.dt)
+    assert e.limit and e.detail
+    if names_particles:
+        assert e.particle_ids and (check == "number_density" or pid in e.particle_ids)
+    # rolled back: the state is the one the failed step started from
+    assert sim.state.step == before.step and sim.state.time == before.time
+    for k in ("x", "v", "p", "id"):
+        assert np.array_equal(sim.state.arrays[k], before.arrays[k], equal_nan=True), k
+
+
+def test_a_healthy_column_passes_every_check():
+    sim = column()
+    for _ in range(20):
+        sim.step()
+    a = sim.state.arrays
+    assert a["n"][a["kind"] == MATERIAL].max() < 0.8 * sim.cfg.density_bound * sim.lattice.n0

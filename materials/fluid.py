@@ -133,6 +133,7 @@ class NewtonianFluid(MaterialModel):
 
         return Term(key="fluid.surface_tension", stage=Stage.EXPLICIT, material=name, run=run,
                     sources=(name,), form=Form.PAIR, reads=("x",), writes=("acc",),
+                    supplies_energy=True,
                     doc="inter-particle potential of Kondo et al. 2007, C from the flat-surface energy",
                     parameters={"sigma": sigma, "C": C})
 

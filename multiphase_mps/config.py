@@ -40,6 +40,10 @@ class SolverConfig:
         Blow-up bound on a material particle's number density, as a multiple of n0 (1.5):
         particles collapsing onto each other. Stable runs stay below 1.19 n0 (dam break and
         cargo dump at l0 = 1 cm, measured); a pair at 0.5 l0 alone adds about 0.5 n0 in 2D.
+    energy_bound : float
+        Blow-up bound on created energy: kinetic plus potential energy above its start, as a
+        share of the potential energy gravity can release, M g dz (0.02); see
+        :meth:`~multiphase_mps.integrator.Simulation._check_energy` for where it is off.
     ds_distance, ds_coefficient, ds_velocity_cap
         Opt-in pair stabilisation (:func:`~multiphase_mps.operators.dynamic_stabilization`): the
         pair distance l_DS [l0] below which it acts (0: off, the default), the share of the
@@ -59,6 +63,7 @@ class SolverConfig:
     surface_count_ratio: float = 0.85
     speed_bound: float = 5.0
     density_bound: float = 1.5
+    energy_bound: float = 0.02
     ds_distance: float = 0.0
     ds_coefficient: float = 0.3
     ds_velocity_cap: float = 3.0

@@ -109,6 +109,7 @@ class Simulation:
             engine_terms.insert(3, "wall_density")
         self.plan = build_plan(self.materials, self.dim, self.l0, engine_terms)
         self.keep_acc_last = self.plan.reads("acc_last")
+        self._energy_supplied = any(pt.term.supplies_energy for pt in self.plan.terms)
         self.nu_max = max((float(m.values.get("kinematic_viscosity", 0.0)) for m in self.materials),
                           default=0.0)
         material_limits = {k: v for m in self.materials
@@ -177,6 +178,12 @@ class Simulation:
         ops.number_density(self.nl_new.start, self.nl_new.w, arrays["n"])
         arrays["neighbor_count"][:] = self.nl_new.count
         st.ledger["initial_energy"] = sum(self._energies(st))
+        # the potential energy gravity can release: M |g| (mean height - lowest particle)
+        rows = kind == MATERIAL
+        up = -self.gravity_direction
+        heights = x @ up
+        st.ledger["energy_scale"] = float(np.sum(1.0 / inv_mass[rows]) * np.linalg.norm(self.gravity)
+                                          * (heights[rows].mean() - heights.min()))
         return st
 
     # ------------------------------------------------------------------ helpers
@@ -327,7 +334,9 @@ class Simulation:
                                            - (v_post_collision[mat_rows] - v_pre[mat_rows])) / dt
         # --- 6. detection -------------------------------------------------------------------
         with T("detection"):
-            vmax = self._detect(mat_rows, res)
+            vmax, escaped = self._detect(mat_rows, res)
+            if escaped.size:
+                self._remove_escaped(escaped, st.time + dt)
         st.time += dt
         st.step += 1
         st.dt = self._next_dt(vmax)
@@ -373,8 +382,14 @@ class Simulation:
                 "speed", st.step + 1, t_end, ids[over],
                 f"|u| <= {self.cfg.speed_bound:g} U = {self.speed_bound:.4g} m/s",
                 f"max speed {vmax:.4g} m/s")
+        self._check_energy(rows, st.step + 1, t_end)
         lo, hi = self.scene.domain
         out = np.any((x < lo) | (x > hi), axis=1)
+        escaped = np.zeros(0, np.int64)
+        if out.any() and self.scene.escape_above is not None:
+            over = out & (x[:, -1] > self.scene.escape_above)
+            escaped = rows[over]
+            out &= ~over
         if out.any():
             raise SimulationUnstable("domain", st.step + 1, t_end, ids[out],
                                      f"inside the domain {np.round(lo, 6).tolist()} .. "
@@ -393,7 +408,52 @@ class Simulation:
                                      f"{self.ppe.maxiter} iterations",
                                      f"PPE not converged: residual {res.residual:.3e} after "
                                      f"{res.iterations} iterations ({res.unknowns} unknowns)")
-        return vmax
+        return vmax, escaped
+
+    def _remove_escaped(self, escaped: np.ndarray, t: float) -> None:
+        """Remove particles thrown over the walls (``Scene.escape_above``); their energy goes to
+        the ledger's ``escaped`` entry and their ids (the first 1,000) to ``extra``."""
+        st = self.state
+        a = st.arrays
+        ke = _kinetic_energy(escaped, a["inv_mass"], a["v"])
+        pe = -float(np.sum(a["x"][escaped] @ self.gravity / a["inv_mass"][escaped]))
+        st.ledger["escaped_energy"] = st.ledger.get("escaped_energy", 0.0) + float(ke) + pe
+        st.ledger["escaped"] = st.ledger.get("escaped", 0.0) + float(escaped.size)
+        log = st.extra.setdefault("escaped", [])
+        log.extend([int(i), t] for i in a["id"][escaped][: max(0, 1000 - len(log))])
+        keep = np.ones(st.n, bool)
+        keep[escaped] = False
+        st.keep(keep)
+
+    def _check_energy(self, rows, step, t_end) -> None:
+        """Mechanical energy may not grow past its start by more than ``energy_bound`` M g dz:
+        pressure, collisions, viscosity, friction and drag only take it out (particles thrown out
+        of the tank take theirs along, the ledger's ``escaped_energy``).
+
+        Off without gravity (no scale) and in scenes with a term that releases stored energy
+        (surface tension): its work is tracked to first order in dt only (``PlannedTerm.work``),
+        so the bound would be a guess there; the speed check still guards those scenes."""
+        led = self.state.ledger
+        scale = led.get("energy_scale", 0.0)
+        if scale <= 0.0 or self._energy_supplied:
+            return
+        ke, pe = self._energies()
+        excess = ke + pe + led.get("escaped_energy", 0.0) - led["initial_energy"]
+        bound = self.cfg.energy_bound * scale
+        if excess > bound and excess > 0.0:
+            a = self.state.arrays
+            v = a["v"][rows]
+            fast = np.argsort(np.einsum("ij,ij->i", v, v))[-10:][::-1]
+            raise SimulationUnstable(
+                "energy", step, t_end, a["id"][rows][fast],
+                f"kinetic + potential energy <= start + {self.cfg.energy_bound:g} M g dz = "
+                f"start + {bound:.4g} {self.energy_unit}",
+                f"energy created: {excess:.4g} {self.energy_unit} above the start "
+                f"({excess / max(scale, 1e-300):.3g} M g dz); the fastest particles listed")
+
+    @property
+    def energy_unit(self) -> str:
+        return "J/m" if self.dim == 2 else "J"
 
     # ------------------------------------------------------------------ bookkeeping
 
@@ -443,8 +503,9 @@ class Simulation:
         terms = {f"{pt.term.key}[{pt.term.material}]": pt.work for pt in self.plan.terms}
         budget = {"kinetic": ke, "potential": pe, "initial_total": e0,
                   "collisions": led.get("collisions", 0.0), "pressure": led.get("pressure", 0.0),
-                  "stabilization": led.get("stabilization", 0.0), "terms": terms}
-        budget["unaccounted"] = (ke + pe - e0) - budget["collisions"] - budget["pressure"] - \
+                  "stabilization": led.get("stabilization", 0.0), "terms": terms,
+                  "escaped": led.get("escaped_energy", 0.0)}
+        budget["unaccounted"] = (ke + pe + budget["escaped"] - e0) - budget["collisions"] - budget["pressure"] - \
             budget["stabilization"] - sum(terms.values())
         budget["unit"] = "J/m" if self.dim == 2 else "J"
         return budget

@@ -8,7 +8,6 @@ and keep the frames and a final state.
 from __future__ import annotations
 
 import json
-import math
 import os
 import signal
 import sys
@@ -24,7 +23,7 @@ from .config import SolverConfig
 from .errors import InputError, SimulationUnstable
 from .integrator import Simulation
 from .operators import MATERIAL
-from .output import VTKWriter, write_json
+from .output import VTKWriter, json_safe, write_json
 from .params import from_overrides, parameters_of
 
 SCHEMA_VERSION = 1
@@ -105,6 +104,15 @@ def materials_table(sim: Simulation) -> list[dict]:
     return rows
 
 
+def geometry_table(sim: Simulation) -> dict:
+    """The scene's analytic geometry, for tools that judge the frames (:mod:`.audit`)."""
+    return {"domain": [np.asarray(b, float).tolist() for b in sim.scene.domain],
+            "gravity": np.asarray(sim.gravity, float).tolist(),
+            "walls": [{"name": w.name, "remove_at": w.remove_at,
+                       "solids": [[np.asarray(lo, float).tolist(), np.asarray(hi, float).tolist()]
+                                  for lo, hi in w.solids]} for w in sim.scene.walls]}
+
+
 def particle_counts(sim: Simulation) -> dict:
     a = sim.state.arrays
     counts = {name: int(np.sum((a["kind"] == MATERIAL) & (a["mat"] == k)))
@@ -125,6 +133,7 @@ def _base(scenario, params, sim, overrides, unsafe_dt, command) -> dict:
             "lattice": asdict(sim.lattice),
             "velocity_scale": {"value": sim.scene.velocity_scale, "unit": "m/s",
                                "basis": sim.scene.velocity_scale_basis},
+            "geometry": geometry_table(sim),
             # what `mps run --resume DIR` needs to rebuild the same simulation
             "overrides": dict(overrides or {}), "run_options": {"unsafe_dt": bool(unsafe_dt)}}
 
@@ -358,17 +367,7 @@ def summary(res: RunResult, base: dict) -> dict:
             "particles": particle_counts(sim), "steps": steps, "simulated_time": sim.state.time,
             "last_dt": sim.state.dt, "wall_time": res.wall_time, "compile_time": res.compile_time,
             "performance": perf, "plan": plan, "energy": sim.energy_budget(),
-            "metrics": _finite(res.metrics)}
-
-
-def _finite(obj):
-    """JSON has no NaN: replace non-finite numbers by None."""
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_finite(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _finite(obj.tolist())
-    if isinstance(obj, (float, np.floating)) and not math.isfinite(obj):
-        return None
-    return obj
+            # material particles thrown over the walls of an open tank (Scene.escape_above)
+            "escaped": {"count": int(sim.state.ledger.get("escaped", 0)),
+                        "first": sim.state.extra.get("escaped", [])[:100]},
+            "metrics": json_safe(res.metrics)}

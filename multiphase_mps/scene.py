@@ -58,6 +58,8 @@ class Scene:
         The a-priori velocity scale U [m/s] (``sqrt(2 g H)``, H the largest fall or column height;
         method.md section 2 "Time step"); it sets the up-front time-step check and the blow-up
         bound.
+    escape_above : float or None
+        See the attribute: water thrown over the side walls of an open tank leaves the scene.
     """
 
     name: str
@@ -75,6 +77,10 @@ class Scene:
     gravity_direction: tuple | None = None
     probes: list[Probe] = field(default_factory=list)
     info: dict = field(default_factory=dict)
+    #: height [m] above which a material particle that leaves the domain has splashed over the
+    #: walls of an open tank: it is removed and counted (``summary.json`` -> ``escaped``) instead
+    #: of stopping the run; ``None``: leaving the domain anywhere is a blow-up
+    escape_above: float | None = None
 
     def material(self, name: str) -> MaterialModel:
         for m in self.materials:

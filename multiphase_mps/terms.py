@@ -70,6 +70,9 @@ class Term:
     #: materials whose particles the term acts on, when more than its owner ``material`` (a term
     #: shared by several materials, such as friction between all grain populations)
     group: tuple[str, ...] = ()
+    #: the term releases stored energy into motion (a surface potential): the engine's check on
+    #: created energy is then off (every other term may only take energy out)
+    supplies_energy: bool = False
 
     @property
     def acts_on(self) -> tuple[str, ...]:

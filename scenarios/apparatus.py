@@ -159,7 +159,7 @@ def build_apparatus(p: ApparatusParams, name: str, materials, blocks: list[Parti
     return Scene(
         name=name, dim=dim, l0=l0, materials=list(materials), blocks=blocks,
         walls=[tank_walls(lo, hi, l0), container, gate],
-        domain=domain_around(lo, dom_hi, l0, headroom=4 * l0),
+        domain=domain_around(lo, dom_hi, l0, headroom=4 * l0), escape_above=float(hi[-1]),
         velocity_scale=fall_velocity(fall),
         velocity_scale_basis=f"sqrt(2 g H), H = top of the fill {fall:g} m above the floor",
         probes=[Probe("in_container", count_in_container, every=0.05), *probes],

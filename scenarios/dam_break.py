@@ -103,7 +103,7 @@ def build_scene(p: Params) -> Scene:
         name=NAME, dim=dim, l0=p.l0, materials=[mat],
         blocks=[ParticleBlock(mat.name, x, "column")],
         walls=[tank, gate],
-        domain=domain_around(lo, hi, p.l0, headroom=p.tank_height),
+        domain=domain_around(lo, hi, p.l0, headroom=p.tank_height), escape_above=float(hi[-1]),
         velocity_scale=fall_velocity(p.column_height),
         velocity_scale_basis=f"sqrt(2 g H), H = column height {p.column_height:g} m",
         probes=[Probe("front", front, every=0.0)],

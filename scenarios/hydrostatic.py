@@ -65,7 +65,7 @@ def build_scene(p: Params) -> Scene:
         name=NAME, dim=dim, l0=p.l0, materials=[water],
         blocks=[ParticleBlock(water.name, x, "column")],
         walls=[tank_walls(lo, hi, p.l0)],
-        domain=domain_around(lo, hi, p.l0, headroom=p.tank_height),
+        domain=domain_around(lo, hi, p.l0, headroom=p.tank_height), escape_above=float(hi[-1]),
         velocity_scale=fall_velocity(p.water_height),
         velocity_scale_basis=f"sqrt(2 g H), H = water height {p.water_height:g} m",
         probes=[Probe("max_speed", averager, every=0.0)],

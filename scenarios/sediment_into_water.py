@@ -102,7 +102,7 @@ def build_scene(p: Params) -> Scene:
         blocks=[ParticleBlock(grains.name, x[grain], "suspended grains"),
                 ParticleBlock(water.name, x[~grain], "water")],
         walls=[tank_walls(lo, hi, p.l0)],
-        domain=domain_around(lo, hi, p.l0, headroom=p.water_height),
+        domain=domain_around(lo, hi, p.l0, headroom=p.water_height), escape_above=float(hi[-1]),
         velocity_scale=fall_velocity(p.water_height),
         velocity_scale_basis=f"sqrt(2 g H), H = water height {p.water_height:g} m",
         probes=[Probe("suspension_top", suspension_top, every=0.01)],

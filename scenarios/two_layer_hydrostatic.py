@@ -92,7 +92,7 @@ def build_scene(p: Params) -> Scene:
         blocks=[ParticleBlock(lower.name, x[below], "lower layer"),
                 ParticleBlock(upper.name, x[~below], "upper layer")],
         walls=[tank_walls(lo, hi, p.l0)],
-        domain=domain_around(lo, hi, p.l0, headroom=p.tank_height),
+        domain=domain_around(lo, hi, p.l0, headroom=p.tank_height), escape_above=float(hi[-1]),
         velocity_scale=fall_velocity(p.lower_height + p.upper_height),
         velocity_scale_basis=f"sqrt(2 g H), H = both layers {p.lower_height + p.upper_height:g} m",
         probes=[Probe("max_speed", averager, every=0.0)],

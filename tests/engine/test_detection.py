@@ -41,7 +41,7 @@ def spoil_crowd(sim, i):
 
 def spoil_domain(sim, i):
     lo, hi = sim.scene.domain
-    sim.state.arrays["x"][i] = hi + 2.0 * sim.l0
+    sim.state.arrays["x"][i] = lo - 2.0 * sim.l0  # under the tank: through the floor
 
 
 def spoil_wall(sim, i):
@@ -84,3 +84,23 @@ def test_a_healthy_column_passes_every_check():
         sim.step()
     a = sim.state.arrays
     assert a["n"][a["kind"] == MATERIAL].max() < 0.8 * sim.cfg.density_bound * sim.lattice.n0
+
+
+def test_a_particle_thrown_over_the_wall_escapes_and_the_run_goes_on():
+    sim = column()
+    a = sim.state.arrays
+    i = deepest_particle(sim)
+    pid = int(a["id"][i])
+    lo, hi = sim.scene.domain
+    n_before = sim.state.n
+    e_before = sum(sim._energies())
+    a["x"][i] = [hi[0] + sim.l0, sim.scene.escape_above + 0.05]  # beside the tank, above its walls
+    a["v"][i] = [1.0, 0.0]
+    sim.state.ledger["initial_energy"] += sum(sim._energies()) - e_before  # the work of the throw
+    ke = 0.5 * 1.0 / a["inv_mass"][i]
+    pe = -float(a["x"][i] @ sim.gravity) / a["inv_mass"][i]
+    sim.step()
+    assert sim.state.n == n_before - 1 and pid not in sim.state.arrays["id"]
+    assert sim.state.ledger["escaped"] == 1 and sim.state.extra["escaped"][0][0] == pid
+    # its energy leaves with it: the ledger holds it, so the budget still closes
+    assert abs(sim.state.ledger["escaped_energy"] - (ke + pe)) < 0.05 * abs(ke + pe)

@@ -1,0 +1,186 @@
+"""An auditor of a run's written output, independent of the engine's own detectors.
+
+It reads only the output contract (``frames.pvd``, the frames and ``summary.json``; no engine
+object, no kernel) and judges every frame:
+
+- ``finite``: no NaN or Inf in positions, velocities or pressures;
+- ``leak``: no material particle deeper than ``leak_depth`` (0.25 l0, half the engine's own
+  bound) inside a solid wall of the scene (``summary.json`` → ``geometry``: the scenario's analytic
+  wall boxes, a gate only until it is removed), and none beyond the walls' outer hull below or
+  to the side (above an open tank is free);
+- ``energy``: the mechanical energy E = sum m (|u|^2 / 2 + g z) never exceeds its first value
+  by more than ``energy_tol`` (2 %) of the potential energy gravity can release, M g (z_mean(0) -
+  z_floor): pressure, collisions, viscosity and friction only take energy out, so a gain beyond
+  that is numerical (particles thrown out of the tank leave with theirs, which only lowers E).
+  Not judged without gravity or with surface tension (``energy_excess_max`` NaN): a surface
+  potential releases energy that positions and velocities alone cannot weigh;
+- ``volume``: the mean number density of the interior, computed here from the positions (material
+  particles farther than 3 l0 from any particle with n < 0.97 n0, so that their whole
+  neighbourhood is filled), stays within ``volume_tol`` (1 %) of n0 in the last frame; judged
+  only when that interior holds at least a tenth of the material (a flow in motion has no bulk:
+  ``volume_last`` is then NaN), the largest deviation over the frames is reported too.
+
+``python -m multiphase_mps.audit RUN_DIR`` prints the verdict as JSON (exit 1 when it fails).
+Particle masses are ``rho l0^dim`` from the summary's materials, gravity is ``summary.json`` →
+``geometry.gravity``.
+"""
+from __future__ import annotations
+
+import json
+import sys
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .output import read_frame, read_pvd
+
+
+@dataclass
+class Audit:
+    passed: bool
+    frames: int
+    failures: list[dict] = field(default_factory=list)
+    energy_excess_max: float = 0.0   # max (E(t) - E(0)) / (M g dz), signed
+    volume_last: float = float("nan")  # interior mean n / n0 - 1 in the last frame (NaN: no bulk)
+    volume_max: float = 0.0          # max |interior mean n / n0 - 1| over the frames
+    leak_depth_max: float = 0.0      # deepest excursion into a wall or beyond the hull [l0]
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def _solids_at(geometry: dict, t: float):
+    for wall in geometry["walls"]:
+        if wall["remove_at"] is not None and t >= wall["remove_at"] - 1e-12:
+            continue
+        for lo, hi in wall["solids"]:
+            yield np.asarray(lo, float), np.asarray(hi, float)
+
+
+def _hull(geometry: dict):
+    boxes = [(np.asarray(lo, float), np.asarray(hi, float))
+             for w in geometry["walls"] if w["remove_at"] is None for lo, hi in w["solids"]]
+    if not boxes:
+        return None
+    return np.min([b[0] for b in boxes], axis=0), np.max([b[1] for b in boxes], axis=0)
+
+
+def number_density(x: np.ndarray, others: np.ndarray, re: float) -> np.ndarray:
+    """n_i = sum_j (1 - r_ij^2 / re^2)^3 over every particle j (material and wall) within re of
+    material particle i (the paper's weight, Eq. 4), from positions alone."""
+    from scipy.spatial import cKDTree
+
+    pts = np.concatenate([x, others])
+    pairs = cKDTree(pts).query_pairs(re, output_type="ndarray")
+    r2 = np.sum((pts[pairs[:, 0]] - pts[pairs[:, 1]]) ** 2, axis=1)
+    w = (1.0 - r2 / re ** 2) ** 3
+    n = np.bincount(pairs[:, 0], w, len(pts)) + np.bincount(pairs[:, 1], w, len(pts))
+    return n[: len(x)]
+
+
+def interior(x: np.ndarray, n: np.ndarray, n0: float, reach: float, beta: float = 0.97) -> np.ndarray:
+    """Particles farther than ``reach`` from any particle with n < beta n0 (the surface)."""
+    from scipy.spatial import cKDTree
+
+    surface = n < beta * n0
+    if not surface.any():
+        return np.ones(len(x), bool)
+    d, _ = cKDTree(x[surface]).query(x, k=1, distance_upper_bound=reach)
+    return ~np.isfinite(d)
+
+
+def audit_run(run_dir: Path, leak_depth: float = 0.25, energy_tol: float = 0.02,
+              volume_tol: float = 0.01) -> Audit:
+    """Judge the frames of ``run_dir`` (see the module docstring); never raises on bad physics."""
+    run_dir = Path(run_dir)
+    summary = json.loads((run_dir / "summary.json").read_text())
+    geometry = summary["geometry"]
+    dim = summary["dim"]
+    l0 = summary["lattice"]["l0"]
+    n0 = summary["lattice"]["n0"]
+    g = np.asarray(geometry["gravity"], float)
+    density = {m["index"]: m["parameters"]["density"]["value"] for m in summary["materials"]
+               if m["kind"] != "wall"}
+    frames = read_pvd(run_dir)
+    hull = _hull(geometry)
+    # a surface potential releases energy the frames cannot weigh: energy is then not judged
+    judge_energy = not any(m["parameters"].get("surface_tension", {}).get("value", 0.0) > 0
+                           for m in summary["materials"])
+    res = Audit(True, len(frames))
+    e0 = scale = None
+    volumes = []
+
+    def fail(check, t, detail):
+        res.passed = False
+        if sum(f["check"] == check for f in res.failures) < 5:  # the first few of each kind
+            res.failures.append({"check": check, "time": t, "detail": detail})
+
+    for t, path in frames:
+        f = read_frame(path)
+        mat = f["is_boundary"] == 0
+        x = f["points"][mat][:, [0, 2]] if dim == 2 else f["points"][mat]
+        v = f["velocity"][mat][:, [0, 2]] if dim == 2 else f["velocity"][mat]
+        p = f["pressure"][mat]
+        ok = np.all(np.isfinite(x), axis=1) & np.all(np.isfinite(v), axis=1) & np.isfinite(p)
+        if not ok.all():
+            fail("finite", t, f"{int((~ok).sum())} particles with NaN or Inf, ids "
+                              f"{f['id'][mat][~ok][:5].tolist()}")
+            continue
+        # walls: depth inside each solid box, and beyond the outer hull (not above)
+        depth = np.zeros(len(x))
+        for lo, hi in _solids_at(geometry, t):
+            d = np.min(np.minimum(x - lo, hi - x), axis=1)  # > 0 inside, the distance to leave
+            depth = np.maximum(depth, d)
+        if hull is not None:  # below the floor, or beside the tank lower than its walls' top
+            beyond = np.maximum(hull[0] - x, 0.0)
+            beyond[:, :-1] = np.maximum(beyond[:, :-1], x[:, :-1] - hull[1][:-1])
+            beyond[x[:, -1] > hull[1][-1], :-1] = 0.0  # thrown over the walls: escaped, not leaked
+            depth = np.maximum(depth, beyond.max(axis=1))
+        res.leak_depth_max = max(res.leak_depth_max, float(depth.max() / l0) if len(x) else 0.0)
+        leaked = depth > leak_depth * l0
+        if leaked.any():
+            fail("leak", t, f"{int(leaked.sum())} particles up to {depth.max() / l0:.2f} l0 inside "
+                            f"or beyond a wall (bound {leak_depth:g} l0), ids {f['id'][mat][leaked][:5].tolist()}")
+        # energy
+        m = np.array([density[k] for k in f["material"][mat]]) * l0 ** dim
+        e = float(np.sum(m * (0.5 * np.einsum("ij,ij->i", v, v) - x @ g)))
+        if e0 is None:
+            e0 = e
+            floor = hull[0][-1] if hull is not None else float(x[:, -1].min())
+            scale = float(np.linalg.norm(g)) * float(m.sum()) * (float(np.mean(x[:, -1])) - floor)
+        if judge_energy and scale > 0.0:
+            excess = (e - e0) / scale
+            res.energy_excess_max = max(res.energy_excess_max, excess)
+            if excess > energy_tol:
+                fail("energy", t, f"mechanical energy {100 * excess:.2f} % of M g dz above its "
+                                  f"start (bound {100 * energy_tol:g} %)")
+        else:
+            res.energy_excess_max = float("nan")
+        walls = f["points"][~mat][:, [0, 2]] if dim == 2 else f["points"][~mat]
+        n = number_density(x, walls, summary["lattice"]["re"])
+        inner = interior(x, n, n0, 3.0 * l0)
+        # a flow in motion has no bulk to speak of (a dilated region counts as surface)
+        volumes.append(float(np.mean(n[inner]) / n0 - 1.0) if inner.sum() >= 0.1 * len(x)
+                       else float("nan"))
+    if volumes:
+        res.volume_last = volumes[-1]
+        res.volume_max = float(np.nanmax(np.abs(volumes))) if np.isfinite(volumes).any() else float("nan")
+        if abs(volumes[-1]) > volume_tol:  # NaN (no bulk in the last frame) passes, reported
+            fail("volume", frames[-1][0], f"interior mean n/n0 - 1 = {volumes[-1]:+.4f} in the last "
+                                          f"frame (bound {volume_tol:g})")
+    return res
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if len(argv) != 1:
+        print("usage: python -m multiphase_mps.audit RUN_DIR", file=sys.stderr)
+        return 2
+    a = audit_run(Path(argv[0]))
+    print(json.dumps(a.as_dict(), indent=1))
+    return 0 if a.passed else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

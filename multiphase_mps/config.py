@@ -40,6 +40,9 @@ class SolverConfig:
         Blow-up bound on a material particle's number density, as a multiple of n0 (1.5):
         particles collapsing onto each other. Stable runs stay below 1.19 n0 (dam break and
         cargo dump at l0 = 1 cm, measured); a pair at 0.5 l0 alone adds about 0.5 n0 in 2D.
+    courant_bound : float
+        Blow-up bound on the Courant number actually reached, max |u| dt / l0 (1: no particle
+        may move a whole spacing in one step, past which the neighbour operators skip pairs).
     energy_bound : float
         Blow-up bound on created energy: kinetic plus potential energy above its start, as a
         share of the potential energy gravity can release, M g dz (0.02); see
@@ -63,6 +66,7 @@ class SolverConfig:
     surface_count_ratio: float = 0.85
     speed_bound: float = 5.0
     density_bound: float = 1.5
+    courant_bound: float = 1.0
     energy_bound: float = 0.02
     ds_distance: float = 0.0
     ds_coefficient: float = 0.3

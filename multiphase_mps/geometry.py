@@ -12,9 +12,20 @@ import itertools
 
 import numpy as np
 
+from .errors import InputError
 from .operators import DUMMY, WALL
 
 WALL_LAYERS = 3  # one PPE wall layer + two dummy layers
+#: the most particles one lattice may hold: about 3 GB of particle arrays and neighbour lists
+MAX_PARTICLES = 10_000_000
+
+
+def check_particle_budget(counts, l0: float) -> None:
+    """Refuse a lattice of more than :data:`MAX_PARTICLES` points before allocating it."""
+    total = float(np.prod([float(c) for c in counts]))
+    if total > MAX_PARTICLES:
+        raise InputError("l0", f"got {l0:g} m, which would make {total:.3g} particles in one "
+                               f"lattice: allowed up to {MAX_PARTICLES:.0e} (choose a larger l0)")
 
 
 def _axis_cells(lo: float, hi: float, l0: float) -> np.ndarray:
@@ -32,10 +43,9 @@ def block(lo, hi, l0: float) -> np.ndarray:
     """
     lo = np.asarray(lo, dtype=float)
     hi = np.asarray(hi, dtype=float)
-    axes = []
-    for a, b in zip(lo, hi):
-        n = int(np.floor((b - a) / l0 + 1e-6))
-        axes.append(a + (np.arange(n) + 0.5) * l0)
+    counts = [max(int(np.floor((b - a) / l0 + 1e-6)), 0) for a, b in zip(lo, hi)]
+    check_particle_budget(counts, l0)
+    axes = [a + (np.arange(n) + 0.5) * l0 for a, n in zip(lo, counts)]
     if any(len(a) == 0 for a in axes):
         return np.zeros((0, len(lo)))
     mesh = np.meshgrid(*axes, indexing="ij")
@@ -62,6 +72,7 @@ def open_tank(lo, hi, l0: float, layers: int = WALL_LAYERS):
             lays.append(np.arange(1, layers + 1))
         coords.append(np.concatenate(parts))
         layer_of.append(np.concatenate(lays))
+    check_particle_budget([len(c) for c in coords], l0)
     pts, lay = [], []
     for idx in itertools.product(*[range(len(c)) for c in coords]):
         layer = max(layer_of[ax][k] for ax, k in enumerate(idx))
@@ -112,6 +123,7 @@ def plate(axis: int, position: float, direction: int, lo, hi, l0: float, layers:
             coords.append(position + direction * (np.arange(1, layers + 1) - 0.5) * l0)
         else:
             coords.append(_axis_cells(lo[ax], hi[ax], l0))
+    check_particle_budget([len(c) for c in coords], l0)
     mesh = np.meshgrid(*coords, indexing="ij")
     x = np.stack([m.ravel() for m in mesh], axis=1)
     layer = np.rint(np.abs(x[:, axis] - position) / l0 + 0.5).astype(int)
@@ -161,6 +173,7 @@ def solid_lattice(boxes, origin, l0: float, kind_boxes=None):
             k0 = int(np.ceil((lo[ax] - origin[ax]) / l0 - 0.5 - 1e-6))
             k1 = int(np.floor((hi[ax] - origin[ax]) / l0 - 0.5 + 1e-6))
             axes.append(origin[ax] + (np.arange(k0, k1 + 1) + 0.5) * l0)
+        check_particle_budget([len(a) for a in axes], l0)
         mesh = np.meshgrid(*axes, indexing="ij")
         pts.append(np.stack([m.ravel() for m in mesh], axis=1))
     x = np.concatenate(pts) if pts else np.zeros((0, dim))

@@ -102,6 +102,69 @@ def test_bad_material_values(tmp_path, param, value, field):
     assert "allowed" not in line or "(0" in line or "[0" in line
 
 
+#: more of the bad-input suite, run in process (``cli.main``) since nothing may be computed:
+#: (arguments, material files to write first {name: text}, the field the error must name)
+MORE_BAD = [
+    (["hydrostatic", "--set", "l0=1e-6"], {}, "l0"),                 # 4e10 particles
+    (["hydrostatic", "--set", "seed=1.5"], {}, "seed"),              # wrong type
+    (["hydrostatic", "--set", "jitter=0.5"], {}, "jitter"),
+    (["hydrostatic", "--set", "courant=0"], {}, "courant"),
+    (["hydrostatic", "--set", "courant=abc"], {}, "courant"),
+    (["hydrostatic", "--set", "frame_dt=0"], {}, "frame_dt"),
+    (["hydrostatic", "--set", "ppe_rtol=1"], {}, "ppe_rtol"),
+    (["hydrostatic", "--set", "dim=2.5"], {}, "dim"),
+    (["hydrostatic", "--set", "end_time=1e9"], {}, "end_time"),
+    (["hydrostatic", "--set", "dt=0"], {}, "dt"),
+    (["hydrostatic", "--set", "settle_time=5"], {}, "settle_time"),
+    (["hydrostatic", "--set", "water_height=0.4"], {}, "water_height"),   # above the walls
+    (["hydrostatic", "--set", "width=0.001"], {}, "l0"),             # empty geometry
+    (["hydrostatic", "--set", "l0"], {}, "--set"),                   # no value
+    (["hydrostatic", "--set", "=3"], {}, "--set"),
+    (["hydrostatic", "--set", "l0=0.02", "--set", "l0=0.01"], {}, "l0"),  # given twice
+    (["hydrostatic", "--checkpoint-every", "0"], {}, "--checkpoint-every"),
+    (["dam_break", "--set", "material={plasma}"], {"plasma": 'model = "plasma"\n'}, "model"),
+    (["dam_break", "--set", "material={nomodel}"], {"nomodel": "[parameters]\ndensity = 1.0\n"}, "model"),
+    (["dam_break", "--set", "material={colour}"],
+     {"colour": 'model = "fluid"\n[parameters]\ncolour = 3\n'}, "colour"),
+    (["dam_break", "--set", "material={heavy}"],
+     {"heavy": 'model = "fluid"\n[parameters]\ndensity = "heavy"\n'}, "density"),
+    (["cargo_dump", "--set", "material={rf}"],
+     {"rf": 'model = "granular"\n[parameters]\ndensity = 2000.0\nr_f = 2.0\n'}, "r_f"),
+    (["dam_break", "--set", "material=/nonexistent/m.toml"], {}, "material"),
+    (["dam_break", "--set", "column_height=0.7"], {}, "column_height"),   # taller than the tank
+    (["dam_break", "--set", "column_width=0"], {}, "column_width"),
+    (["cargo_dump", "--set", "opening_width=0.3"], {}, "opening_width"),  # wider than the container
+    (["cargo_dump", "--set", "container_width=2"], {}, "container_width"),  # outside the tank
+    (["cargo_dump", "--set", "mu=-0.1"], {}, "mu"),
+    (["cargo_dump", "--set", "material=water", "--set", "mu=0.3"], {}, "mu"),
+    (["inclined_plane", "--set", "tilt_deg=90"], {}, "tilt_deg"),
+    (["inclined_plane", "--set", "layer_depth=0.02"], {}, "l0"),     # under 10 grains deep
+    (["lamination", "--set", "layers=0"], {}, "layers"),
+    (["lamination", "--set", "uniform_density=0"], {}, "uniform_density"),
+    (["lamination", "--set", "uniform_mu=11"], {}, "uniform_mu"),
+    (["droplet", "--set", "radius=0"], {}, "radius"),
+    (["droplet", "--set", "shape=triangle"], {}, "shape"),
+    (["two_layer_hydrostatic", "--set", "lower_height=0"], {}, "lower_height"),
+    (["sediment_into_water", "--set", "concentration=0"], {}, "concentration"),
+    (["liquid_layering", "--set", "nu=-1"], {}, "nu"),
+]
+
+
+@pytest.mark.parametrize("args, files, field", MORE_BAD, ids=[" ".join(a[0][1:] or a[0]) for a in MORE_BAD])
+def test_more_bad_input_in_process(tmp_path, capsys, args, files, field):
+    from multiphase_mps.cli import main
+
+    paths = {}
+    for name, text in files.items():
+        paths[name] = tmp_path / f"{name}.toml"
+        paths[name].write_text(text)
+    out = tmp_path / "bad"
+    code = main(["run", *[a.format(**paths) for a in args], "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and err[0].startswith("error: ") and field in err[0], err
+    assert "Traceback" not in err[0] and not out.exists()
+
+
 def test_malformed_material_file(tmp_path):
     f = tmp_path / "m.toml"
     f.write_text("model = \n")

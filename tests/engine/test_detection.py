@@ -39,6 +39,14 @@ def spoil_crowd(sim, i):
     a["v"][near] = a["v"][i]
 
 
+def spoil_courant(sim, i):
+    a = sim.state.arrays
+    rows = np.flatnonzero(a["kind"] == MATERIAL)
+    top = rows[np.argmax(a["x"][rows, -1])]  # free to fly: no neighbour above to slow it
+    sim.state.dt *= 3.0  # as a fixed dt past the limit would (--unsafe-dt)
+    a["v"][top, -1] = 1.5 * sim.l0 / sim.state.dt  # 1.5 l0 in one step, below 5 U
+
+
 def spoil_domain(sim, i):
     lo, hi = sim.scene.domain
     sim.state.arrays["x"][i] = lo - 2.0 * sim.l0  # under the tank: through the floor
@@ -56,6 +64,7 @@ def spoil_ppe(sim, i):
 
 @pytest.mark.parametrize("spoil, check, names_particles", [
     (spoil_nan, "nan", True), (spoil_speed, "speed", True), (spoil_crowd, "number_density", True),
+    (spoil_courant, "courant", True),
     (spoil_domain, "domain", True), (spoil_wall, "wall", True), (spoil_ppe, "ppe", False),
 ])
 def test_each_check_stops_the_step_and_keeps_the_last_good_state(spoil, check, names_particles):
@@ -71,7 +80,7 @@ def test_each_check_stops_the_step_and_keeps_the_last_good_state(spoil, check, n
     assert e.step == before.step + 1 and e.time == pytest.approx(before.time + before.dt)
     assert e.limit and e.detail
     if names_particles:
-        assert e.particle_ids and (check == "number_density" or pid in e.particle_ids)
+        assert e.particle_ids and (check in ("number_density", "courant") or pid in e.particle_ids)
     # rolled back: the state is the one the failed step started from
     assert sim.state.step == before.step and sim.state.time == before.time
     for k in ("x", "v", "p", "id"):

@@ -1,0 +1,172 @@
+"""Long-run health: 60 s of simulated rest for a hydrostatic tank and a settled pile.
+
+    python benchmarks/long_rest.py [--rest 60] [--out benchmarks/results/long_rest] [--jobs 2]
+
+Runs, through ``mps run`` (and ``mps run --resume`` for the pile, which first settles), then
+judges the written frames after the settling time:
+
+- creep: the 99th-percentile speed against 0.01 sqrt(g l0), and the largest speed;
+- the pile's surface-profile drift (:func:`multiphase_mps.pile.profile_drift`) against 0.5 l0;
+- pressure noise (water): the standard deviation over the interior (below the top 3 layers) of
+  (p - rho g (h - z)) / (rho g h), h the measured water height, per frame; its largest value
+  against 2 %;
+- leaked particles (the frame auditor's ``leak`` check) and particles lost (mass error: the
+  material particle count of the last frame against the first);
+- volume drift: the interior mean n/n0 (computed from positions by the auditor) from the first
+  settled frame to the last, against 1 %.
+
+Cases: the column as is, the column with the opt-in pair stabilisation (``ds_distance=1``, which
+the 2D inviscid column needs to come to rest; README "Known defects") and the cargo-dump pile
+(mu 0.2, l0 = 1 cm). Prints a table and writes ``OUT/long_rest.json``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from multiphase_mps.audit import audit_run, interior, number_density
+from multiphase_mps.output import json_safe, read_frame, read_pvd
+from multiphase_mps.pile import profile_drift, repose
+
+G = 9.81
+
+
+def mps(args: list[str]) -> int:
+    env = {**os.environ, "NUMBA_NUM_THREADS": "1"}
+    r = subprocess.run([sys.executable, "-m", "multiphase_mps.cli", *args, "--quiet"], env=env,
+                       capture_output=True, text=True)
+    if r.returncode:
+        print(r.stderr[-2000:], file=sys.stderr)
+    return r.returncode
+
+
+def frames_2d(run_dir: Path, t_from: float):
+    s = json.loads((run_dir / "summary.json").read_text())
+    out = []
+    for t, path in read_pvd(run_dir):
+        if t < t_from - 1e-9:
+            continue
+        f = read_frame(path)
+        m = f["is_boundary"] == 0
+        out.append((t, f["points"][m][:, [0, 2]], f["velocity"][m][:, [0, 2]], f["pressure"][m],
+                    f["id"][m], f["points"][~m][:, [0, 2]]))
+    return s, out
+
+
+def volume(s, x, walls) -> float:
+    n0, l0, re = s["lattice"]["n0"], s["lattice"]["l0"], s["lattice"]["re"]
+    n = number_density(x, walls, re)
+    inner = interior(x, n, n0, 3.0 * l0)
+    return float(np.mean(n[inner]) / n0 - 1.0) if inner.any() else float("nan")
+
+
+def judge(run_dir: Path, settle: float, kind: str) -> dict:
+    s, fr = frames_2d(run_dir, settle)
+    l0 = s["lattice"]["l0"]
+    limit = 0.01 * math.sqrt(G * l0)
+    first, last = fr[0], fr[-1]
+    res = {"status": s["status"], "t_from": first[0], "t_to": last[0], "frames": len(fr),
+           "creep_limit_m_s": limit, "l0": l0, "wall_time_s": s["wall_time"], "steps": s["steps"]}
+    if kind == "water":
+        rho = s["materials"][0]["parameters"]["density"]["value"]
+        p99 = [float(np.percentile(np.linalg.norm(v, axis=1), 99)) for _, _, v, _, _, _ in fr]
+        vmax = [float(np.linalg.norm(v, axis=1).max()) for _, _, v, _, _, _ in fr]
+        noise = []
+        for _, x, _, p, _, _ in fr:
+            h = float(x[:, 1].max()) + 0.5 * l0
+            inner = x[:, 1] < h - 3.0 * l0
+            noise.append(float(np.std((p[inner] - rho * G * (h - x[inner, 1])) / (rho * G * h))))
+        res.update(pressure_noise_max=max(noise), pressure_noise_mean=float(np.mean(noise)),
+                   pressure_noise_limit=0.02)
+        ids = first[4]
+    else:  # the pile: the grains under the container at the start of the rest, tracked by id
+        drop = s["parameters"]["drop_height"]["value"]
+        half = s["parameters"]["tank_width"]["value"] / 2
+        x0 = first[1]
+        ids = first[4][x0[:, 1] < drop - 4 * l0]
+
+        def pile(frame):
+            sel = np.isin(frame[4], ids)
+            return frame[1][sel], frame[2][sel]
+        p99 = [float(np.percentile(np.linalg.norm(pile(f)[1], axis=1), 99)) for f in fr]
+        vmax = [float(np.linalg.norm(pile(f)[1], axis=1).max()) for f in fr]
+        m0 = repose(pile(first)[0], l0, 0.0, (-half, half))
+        m1 = repose(pile(last)[0], l0, 0.0, (-half, half))
+        h0 = np.array([np.nan if h is None else h for h in m0["profile_h"]])
+        h1 = np.array([np.nan if h is None else h for h in m1["profile_h"]])
+        res.update(profile_drift_m=profile_drift(np.where(np.isfinite(h1), h0, np.nan),
+                                                 np.where(np.isfinite(h0), h1, np.nan)),
+                   profile_drift_limit_m=0.5 * l0, angle_start_deg=m0["angle_mean_deg"],
+                   angle_end_deg=m1["angle_mean_deg"], pile_grains=int(len(ids)))
+    a = audit_run(run_dir)
+    v0, v1 = volume(s, first[1], first[5]), volume(s, last[1], last[5])
+    res.update(p99_speed_max=max(p99), p99_speed_end=p99[-1], speed_max=max(vmax),
+               share_of_frames_at_rest=float(np.mean([p < limit for p in p99])),
+               leaked=[f for f in a.failures if f["check"] == "leak"], audit_passed=a.passed,
+               particles_start=int(len(first[4])), particles_end=int(len(last[4])),
+               mass_error=float(len(last[4]) / len(first[4]) - 1.0),
+               volume_start=v0, volume_end=v1, volume_drift=v1 - v0, volume_drift_limit=0.01)
+    return res
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--rest", type=float, default=60.0, help="simulated seconds of rest")
+    ap.add_argument("--out", default="benchmarks/results/long_rest")
+    ap.add_argument("--jobs", type=int, default=2)
+    args = ap.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    settle_water, settle_pile = 1.0, 4.0
+    water = ["--set", "l0=0.01", "--set", f"settle_time={settle_water}",
+             "--set", f"end_time={settle_water + args.rest}", "--set", "frame_dt=1", "--overwrite"]
+
+    def column(name, extra):
+        d = out / name
+        rc = mps(["run", "hydrostatic", "--out", str(d), *water, *extra])
+        return name, d, rc, settle_water, "water"
+
+    def pile():
+        d = out / "pile"
+        rc = mps(["run", "cargo_dump", "--out", str(d), "--set", "material=grains_mu02",
+                  "--set", "l0=0.01", "--set", f"end_time={settle_pile}", "--set", "frame_dt=1",
+                  "--overwrite"])
+        if rc == 0:  # the rest, continued from the settled run's checkpoint
+            rc = mps(["run", "--resume", str(d), "--set", f"end_time={settle_pile + args.rest}"])
+        return "pile", d, rc, settle_pile, "pile"
+
+    t0 = time.perf_counter()
+    with ThreadPoolExecutor(args.jobs) as pool:
+        futs = [pool.submit(pile), pool.submit(column, "column", []),
+                pool.submit(column, "column_ds1", ["--set", "ds_distance=1"])]
+        runs = [f.result() for f in futs]
+    cases = {}
+    for name, d, rc, settle, kind in runs:
+        cases[name] = {"exit_code": rc, **(judge(d, settle, kind) if (d / "summary.json").exists() else {})}
+    print(f"{'case':<12} {'exit':>4} {'p99 m/s':>9} {'limit':>9} {'max m/s':>9} {'p-noise':>8} "
+          f"{'drift mm':>8} {'leaked':>6} {'mass err':>9} {'volume':>8}")
+    for name, c in cases.items():
+        print(f"{name:<12} {c['exit_code']:>4} {c.get('p99_speed_max', float('nan')):9.2e} "
+              f"{c.get('creep_limit_m_s', float('nan')):9.2e} {c.get('speed_max', float('nan')):9.2e} "
+              f"{c.get('pressure_noise_max', float('nan')):8.4f} "
+              f"{1e3 * c.get('profile_drift_m', float('nan')):8.2f} {len(c.get('leaked', [])):>6} "
+              f"{c.get('mass_error', float('nan')):9.2e} {c.get('volume_drift', float('nan')):+8.4f}")
+    report = {"machine": platform.platform(), "date": time.strftime("%Y-%m-%d %H:%M:%S"),
+              "rest_s": args.rest, "wall_s": time.perf_counter() - t0, "cases": cases}
+    (out / "long_rest.json").write_text(json.dumps(json_safe(report), indent=1, allow_nan=False))
+    print(f"wrote {out / 'long_rest.json'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

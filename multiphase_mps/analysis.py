@@ -70,6 +70,7 @@ class PressureAverager:
     samples: int = 0
     p_sum: np.ndarray | None = None
     z_sum: np.ndarray | None = None
+    counts: np.ndarray | None = None  # samples of each particle
     h_sum: float = 0.0
     l0: float = 0.0
     max_speed_after_start: float = 0.0
@@ -89,24 +90,35 @@ class PressureAverager:
                 self._mat = a["mat"][rows][order].copy()
                 self.p_sum = np.zeros(order.size)
                 self.z_sum = np.zeros(order.size)
+                self.counts = np.zeros(order.size)
                 self.l0 = sim.l0
-            self.p_sum += a["p"][rows][order]
+            # by id: a particle thrown out of the tank (Scene.escape_above) drops out of the sums
+            ids = ids[order]
+            pos = np.minimum(np.searchsorted(self._ids, ids), self._ids.size - 1)
+            here = self._ids[pos] == ids
             z = a["x"][rows, -1][order]
-            self.z_sum += z
+            self.p_sum[pos[here]] += a["p"][rows][order][here]
+            self.z_sum[pos[here]] += z[here]
+            self.counts[pos[here]] += 1
             self.h_sum += float(z.max()) + 0.5 * sim.l0
             self.samples += 1
             self.max_speed_after_start = max(self.max_speed_after_start, speed)
         return speed
 
+    def _means(self):
+        """Time-mean pressure and height of each particle, and which were there every sample."""
+        kept = self.counts == self.samples
+        c = np.maximum(self.counts, 1)
+        return self.p_sum / c, self.z_sum / c, kept
+
     def error(self, rho: float, g: float, floor: float = 0.0, skip_layers: int = 2) -> dict:
         """RMS of (p - rho g (h - z)) / (rho g h) below the top ``skip_layers`` layers."""
         if not self.samples:
             return {"samples": 0, "rms_relative": float("nan")}
-        p = self.p_sum / self.samples
-        z = self.z_sum / self.samples
+        p, z, kept = self._means()
         h = self.h_sum / self.samples - floor
         depth = h - (z - floor)
-        sel = depth > skip_layers * self.l0
+        sel = kept & (depth > skip_layers * self.l0)
         ref = rho * g * depth[sel]
         err = (p[sel] - ref) / (rho * g * h)
         return {"samples": self.samples, "water_level": h + floor, "particles": int(sel.sum()),
@@ -129,11 +141,10 @@ class PressureAverager:
         """
         if not self.samples:
             return {"samples": 0, "rms_relative": float("nan")}
-        p = self.p_sum / self.samples
-        z = self.z_sum / self.samples
+        p, z, kept = self._means()
         tops, lo = [], floor
         for mat, _rho in layers:
-            sel = self._mat == mat
+            sel = kept & (self._mat == mat)
             top = float(z[sel].max()) + 0.5 * self.l0 if sel.any() else lo
             tops.append(max(top, lo))
             lo = tops[-1]
@@ -143,7 +154,7 @@ class PressureAverager:
         for (_mat, rho), z_lo, z_hi in zip(layers, bottoms, tops):
             ref += rho * g * np.clip(z_hi - np.maximum(z, z_lo), 0.0, None)
         p_bottom = sum(rho * g * (z_hi - z_lo) for (_m, rho), z_lo, z_hi in zip(layers, bottoms, tops))
-        sel = (h - z) > skip_layers * self.l0
+        sel = kept & ((h - z) > skip_layers * self.l0)
         err = (p - ref) / p_bottom
         per_layer = {}
         for k, (mat, rho) in enumerate(layers):

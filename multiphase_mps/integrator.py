@@ -101,18 +101,21 @@ class Simulation:
         self.gravity_direction = down if scene.gravity_direction is None else \
             np.asarray(scene.gravity_direction, float)
         self.gravity = scene.gravity * self.gravity_direction
-        check_density_ratio({m.name: m.density for m in self.materials})
-        densities = {m.density for m in self.materials}
+        # a material declared but given no particles takes no part: no term, no field, no limit
+        present = {b.material for b in scene.blocks if len(b.x)}
+        self.active_materials = [m for m in self.materials if m.name in present]
+        check_density_ratio({m.name: m.density for m in self.active_materials})
+        densities = {m.density for m in self.active_materials}
         self.multi_density = len(densities) > 1
         engine_terms = ["gravity", "collision", "free_surface", "ppe", "pressure_correction"]
         if self.multi_density:
             engine_terms.insert(3, "wall_density")
-        self.plan = build_plan(self.materials, self.dim, self.l0, engine_terms)
+        self.plan = build_plan(self.active_materials, self.dim, self.l0, engine_terms)
         self.keep_acc_last = self.plan.reads("acc_last")
         self._energy_supplied = any(pt.term.supplies_energy for pt in self.plan.terms)
-        self.nu_max = max((float(m.values.get("kinematic_viscosity", 0.0)) for m in self.materials),
+        self.nu_max = max((float(m.values.get("kinematic_viscosity", 0.0)) for m in self.active_materials),
                           default=0.0)
-        material_limits = {k: v for m in self.materials
+        material_limits = {k: v for m in self.active_materials
                            for k, v in m.time_step_limits(self.dim, self.l0).items()}
         check_fixed_dt(config, self.lattice, scene.velocity_scale, self.nu_max,
                        scene.velocity_scale_basis, material_limits)
@@ -157,7 +160,7 @@ class Simulation:
         n = x.shape[0]
         mat = np.concatenate(mats)
         kind = np.concatenate(kinds)
-        dens = np.array([m.density for m in self.materials] + [max(m.density for m in self.materials)])
+        dens = np.array([m.density for m in self.materials] + [max(m.density for m in self.active_materials)])
         rho = dens[mat].astype(np.float64)
         volume = self.l0 ** self.dim
         inv_mass = np.where(kind == MATERIAL, 1.0 / (rho * volume), 0.0)
@@ -216,13 +219,15 @@ class Simulation:
         adds compression that grows as dt^2 (gravity moves a particle by g dt^2 in one step), so
         the density error a packing settles at goes as dt^2 / gamma. ``ppe_gamma`` is meant at
         the default step (Courant number 0.2 at the velocity scale U); a longer step (a fixed
-        ``dt``, a larger Courant number) gets gamma raised as (dt / dt_default)^2, capped at 0.5.
+        ``dt``, a larger Courant number) gets gamma raised as (dt / dt_default)^2, up to 1 (the
+        pure density-invariance source of the original MPS, reached at twice the Courant-1 step).
         Measured (stability map, cargo-dump pile, l0 = 1 cm, fixed dt of half the Courant-1 step,
         1.5 s): interior n/n0 - 1 of +2.8 % with gamma fixed at 0.01, +1.2 % with gamma raised in
-        proportion to dt, +0.6 % with 0.05. Shorter steps keep ``ppe_gamma``, so the default run
-        is unchanged."""
+        proportion to dt, +0.5 % with this rule; at twice the Courant-1 step, +1.1 % with gamma
+        capped at 0.5 and +0.5 % at 1. Shorter steps keep ``ppe_gamma``, so the default run is
+        unchanged."""
         reference = 0.2 * self.l0 / self.scene.velocity_scale
-        return min(0.5, self.cfg.ppe_gamma * max(1.0, dt / reference) ** 2)
+        return min(1.0, self.cfg.ppe_gamma * max(1.0, dt / reference) ** 2)
 
     def context(self, nbr, dt, acc, by_material) -> Context:
         return Context(arrays={**self.state.arrays, "acc": acc}, fields=self.state.arrays, nbr=nbr,

@@ -47,3 +47,12 @@ def test_state_roundtrip_and_exact_resume(tmp_path):
         resumed.step()
     for k in ("x", "v", "p", "id"):
         assert np.array_equal(sim.state.arrays[k], resumed.state.arrays[k]), k
+
+
+def test_density_weight_keeps_the_default_and_grows_with_longer_steps():
+    sim = small()
+    dt0 = 0.2 * sim.l0 / sim.scene.velocity_scale  # the default step at U
+    g0 = sim.cfg.ppe_gamma
+    assert sim.density_gamma(dt0) == g0 and sim.density_gamma(0.3 * dt0) == g0  # default unchanged
+    assert abs(sim.density_gamma(2.5 * dt0) - 6.25 * g0) < 1e-12   # (dt / dt0)^2
+    assert sim.density_gamma(20 * dt0) == 1.0                     # the pure density source

@@ -1,0 +1,178 @@
+"""Run time against error: four or more resolutions of four scenes, the curve a user reads to
+choose a resolution.
+
+    python benchmarks/accuracy_cost.py [--cases hydrostatic,dam_break,droplet,cargo_dump]
+                                       [--out benchmarks/results/accuracy_cost] [--jobs 1]
+
+Each run is ``multiphase_mps.run.simulate`` (the ``mps run`` path) at the default Courant number
+and PPE tolerance; its wall time excludes compilation (a warm-up step on a copy is run first).
+Errors:
+
+- ``hydrostatic``: RMS of (p - rho g (h - z)) / (rho g h), time-averaged after settling, against
+  the analytic pressure;
+- ``dam_break``: RMS of the surge front Z(T) over T <= 2.8 against the Koshizuka & Oka MPS curve
+  and against Martin & Moyce (``shared/reference``; the two differ by the gate, README
+  "Validation"), and against the finest run's front (self-convergence);
+- ``droplet``: the relative error of the time-averaged inside pressure against sigma / R;
+- ``cargo_dump`` (grains, mu 0.2): the mean angle of repose against the finest run's.
+
+The observed order p of self-convergence is the slope of log(error against the finest run)
+over log(l0) for the coarser levels (errors against experiments plateau at the model's own limit
+and cannot show an order). Prints a table, writes ``OUT/accuracy_cost.json`` and
+``OUT/accuracy_cost.png`` (error against wall time, log-log).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+#: case -> (levels of l0, fixed settings, what the error is)
+CASES = {
+    "hydrostatic": ([0.04, 0.02, 0.01, 0.005], {"end_time": "1.5", "settle_time": "1"},
+                    "RMS (p - rho g (h - z)) / rho g h"),
+    "dam_break": ([0.15 / 15, 0.15 / 20, 0.15 / 30, 0.15 / 46], {"end_time": "0.27", "frame_dt": "0.1"},
+                  "RMS Z(T), T <= 2.8"),
+    "droplet": ([0.0015, 0.001, 0.00075, 0.0005], {"end_time": "0.6", "settle_time": "0.3", "frame_dt": "0.3"},
+                "|p_inside - sigma/R| / (sigma/R)"),
+    "cargo_dump": ([0.02, 0.014, 0.01, 0.007], {"material": "grains_mu02", "end_time": "3", "frame_dt": "1"},
+                   "|angle - angle(finest)| [deg]"),
+}
+
+
+def one_run(case: str, l0: float, fixed: dict) -> dict:
+    os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+    from multiphase_mps.run import simulate
+
+    sets = {**fixed, "l0": f"{l0:.8g}"}
+    res = simulate(case, sets, None, progress=False, log=lambda *a, **k: None)
+    s = res.summary
+    row = {"case": case, "l0": l0, "status": res.status, "wall_time_s": res.wall_time,
+           "compile_time_s": res.compile_time, "steps": s["steps"], "particles": s["particles"]["total"],
+           "particle_steps_per_s": s["performance"]["particle_steps_per_s"],
+           "courant": s["solver"]["courant"], "ppe_rtol": s["solver"]["ppe_rtol"],
+           "ppe_iterations_mean": s["performance"]["ppe_iterations_mean"]}
+    m = res.metrics
+    if case == "hydrostatic":
+        row["error"] = m["pressure"]["rms_relative"]
+    elif case == "dam_break":
+        row["error"] = m["rms_Z_vs_koshizuka_oka_mps"]
+        row["error_vs_martin_moyce"] = m["rms_Z_vs_martin_moyce"]
+        row["front_T"], row["front_Z"] = m["front"]["T"], m["front"]["Z"]
+    elif case == "droplet":
+        row["error"] = abs(m["pressure_relative_error"])
+        row["inside_pressure"], row["laplace_pressure"] = m["inside_pressure"], m["laplace_pressure"]
+    elif case == "cargo_dump":
+        row["angle_deg"] = m["pile"]["angle_mean_deg"]
+    return row
+
+
+def self_convergence(rows: list[dict], key) -> None:
+    """Error of each coarser run against the finest (``key(row, finest)``) and the fitted order."""
+    finest = min(rows, key=lambda r: r["l0"])
+    for r in rows:
+        r["error_vs_finest"] = None if r is finest else key(r, finest)
+    pts = [(r["l0"], r["error_vs_finest"]) for r in rows
+           if r["error_vs_finest"] is not None and r["error_vs_finest"] > 0]
+    order = float(np.polyfit(np.log([p[0] for p in pts]), np.log([p[1] for p in pts]), 1)[0]) \
+        if len(pts) >= 2 else None
+    for r in rows:
+        r["observed_order"] = order
+
+
+def front_difference(r, finest) -> float:
+    T = np.asarray(finest["front_T"])
+    Zf = np.asarray(finest["front_Z"])
+    Z = np.interp(T, np.asarray(r["front_T"]), np.asarray(r["front_Z"]))
+    keep = T <= 2.8
+    return float(np.sqrt(np.mean((Z[keep] - Zf[keep]) ** 2)))
+
+
+def plot(results: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    for case, rows in results.items():
+        pts = [(r["wall_time_s"], r["error"] if r.get("error") is not None else r.get("error_vs_finest"))
+               for r in rows]
+        pts = [(t, e) for t, e in pts if e is not None and e > 0]
+        if pts:
+            ax.loglog(*zip(*pts), "o-", label=f"{case}: {CASES[case][2]}")
+    ax.set_xlabel("wall time [s] (2 cores, compilation excluded)")
+    ax.set_ylabel("error")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cases", default=",".join(CASES))
+    ap.add_argument("--out", default="benchmarks/results/accuracy_cost")
+    ap.add_argument("--jobs", type=int, default=1, help="runs at a time (1: timings undisturbed)")
+    args = ap.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    cases = [c for c in args.cases.split(",") if c]
+    t0 = time.perf_counter()
+    jobs = [(c, l0, CASES[c][1]) for c in cases for l0 in CASES[c][0]]
+    if args.jobs > 1:
+        os.environ["NUMBA_NUM_THREADS"] = "1"
+    with ProcessPoolExecutor(args.jobs) as pool:
+        rows = list(pool.map(one_run, *zip(*jobs)))
+    results = {c: [r for r in rows if r["case"] == c] for c in cases}
+    if "dam_break" in results:
+        self_convergence(results["dam_break"], front_difference)
+    if "cargo_dump" in results:
+        self_convergence(results["cargo_dump"], lambda r, f: abs(r["angle_deg"] - f["angle_deg"])
+                         if r["angle_deg"] is not None and f["angle_deg"] is not None else None)
+        for r in results["cargo_dump"]:
+            r["error"] = r["error_vs_finest"]
+    for case in ("hydrostatic", "droplet"):  # order against the analytic value
+        rows_c = results.get(case, [])
+        pts = [(r["l0"], r["error"]) for r in rows_c if r.get("error")]
+        order = float(np.polyfit(np.log([p[0] for p in pts]), np.log([p[1] for p in pts]), 1)[0]) \
+            if len(pts) >= 2 else None
+        for r in rows_c:
+            r["observed_order"] = order
+    print(f"{'case':<12} {'l0 [m]':>9} {'particles':>9} {'steps':>6} {'wall s':>8} {'p-steps/s':>10} "
+          f"{'C':>4} {'rtol':>6} {'error':>9} {'vs finest':>9} {'order':>6}  status")
+    for case, rs in results.items():
+        for r in rs:
+            e, ef, p = r.get("error"), r.get("error_vs_finest"), r.get("observed_order")
+            print(f"{case:<12} {r['l0']:9.5f} {r['particles']:9d} {r['steps']:6d} {r['wall_time_s']:8.1f} "
+                  f"{r['particle_steps_per_s']:10.3g} {r['courant']:4.2f} {r['ppe_rtol']:6.0e} "
+                  f"{'' if e is None else f'{e:9.4f}':>9} {'' if ef is None else f'{ef:9.4f}':>9} "
+                  f"{'' if p is None else f'{p:6.2f}':>6}  {r['status']}"
+                  + (f"  (vs Martin-Moyce {r['error_vs_martin_moyce']:.4f})" if "error_vs_martin_moyce" in r else "")
+                  + (f"  angle {r['angle_deg']:.2f} deg" if r.get("angle_deg") is not None else ""))
+    for rs in results.values():
+        for r in rs:
+            r.pop("front_T", None), r.pop("front_Z", None)
+    report = {"machine": {"platform": platform.platform(), "cpus": os.cpu_count(),
+                          "python": sys.version.split()[0]},
+              "date": time.strftime("%Y-%m-%d %H:%M:%S"), "jobs": args.jobs,
+              "wall_s": time.perf_counter() - t0, "errors": {c: CASES[c][2] for c in cases},
+              "results": results}
+    from multiphase_mps.output import json_safe
+
+    (out / "accuracy_cost.json").write_text(json.dumps(json_safe(report), indent=1, allow_nan=False))
+    plot(results, out / "accuracy_cost.png")
+    print(f"wrote {out / 'accuracy_cost.json'} and {out / 'accuracy_cost.png'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -29,7 +29,10 @@ class SolverConfig:
     unsafe_dt : bool
         Let a fixed ``dt`` pass its limit on purpose (stability stress tests).
     ppe_rtol, ppe_gamma, compressibility
-        See :class:`~multiphase_mps.ppe.PressureSolver`.
+        See :class:`~multiphase_mps.ppe.PressureSolver`; ``ppe_gamma`` None picks
+        :data:`GAMMA_DEFAULT`, or :data:`GAMMA_AFTER_CORRECTION` in a scene with a term that
+        changes velocities after the pressure correction
+        (:meth:`~multiphase_mps.integrator.Simulation.density_gamma`).
     surface_beta : float or None
         Number-density threshold of the free surface (None: 0.97 in 2D, 0.98 in 3D).
     surface_count_ratio : float
@@ -59,7 +62,7 @@ class SolverConfig:
     unsafe_dt: bool = False
     re_factor: float = 2.1
     ppe_rtol: float = 1e-8
-    ppe_gamma: float = 0.01
+    ppe_gamma: float | None = None
     compressibility: float = 1e-9
     ppe_method: str = "amg-cg"
     surface_beta: float | None = None
@@ -81,6 +84,16 @@ class SolverConfig:
 #: the pair stabilisation): pressure within 0.9 % RMS of the piecewise rho g h, the light layer
 #: within 4.5 % of its own base pressure, the interface within 0.1 mm of its start after 2 s.
 #: Larger ratios are refused rather than run unvalidated.
+#: weight of the density-deviation source at the default step (Tanaka & Masunaga 2010 range)
+GAMMA_DEFAULT = 0.01
+#: ... in a scene whose terms change velocities after the pressure correction (granular
+#: friction): their change is not divergence free, and only the density term takes the
+#: compression it leaves back out. Measured (stability map, cargo dump of grains mu 0.2,
+#: l0 = 1 cm, lattice jittered by 0.05 l0, 1.5 s): interior n/n0 - 1 of +1.38 % with 0.01,
+#: +0.51 % with 0.02, +0.17 % with 0.03, +0.08 % with 0.05; but at 0.03 a coulomb mu 0.2 layer
+#: 2.5 deg below atan(mu) no longer rests (p99 speed 0.033 m/s): the stronger density term's
+#: pressure noise loosens static friction
+GAMMA_AFTER_CORRECTION = 0.02
 MAX_DENSITY_RATIO = 1000.0
 
 

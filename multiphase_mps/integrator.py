@@ -21,7 +21,8 @@ from numba import njit, prange
 
 from . import operators as ops
 from .collision import collide
-from .config import SolverConfig, check_density_ratio, check_fixed_dt, viscous_dt_limit
+from .config import (GAMMA_AFTER_CORRECTION, GAMMA_DEFAULT, SolverConfig, check_density_ratio,
+                     check_fixed_dt, viscous_dt_limit)
 from .errors import SimulationUnstable
 from .kernel import lattice_constants
 from .neighbors import NeighborList, cell_sort_permutation
@@ -125,8 +126,11 @@ class Simulation:
         self.collision_distance = np.array(
             [m.values["collision_distance"] for m in self.materials] + [0.0])
         self.restitution = np.array([m.values["restitution"] for m in self.materials] + [0.0])
+        after_correction = any("v" in pt.term.writes for pt in self.plan.stage(Stage.CORRECT))
+        self.gamma_base = config.ppe_gamma if config.ppe_gamma is not None else \
+            (GAMMA_AFTER_CORRECTION if after_correction else GAMMA_DEFAULT)
         self.ppe = PressureSolver(self.lattice.lap_coef, self.lattice.grad_coef, self.lattice.n0,
-                                  gamma=config.ppe_gamma, rtol=config.ppe_rtol,
+                                  gamma=self.gamma_base, rtol=config.ppe_rtol,
                                   compressibility=config.compressibility, method=config.ppe_method)
         self.nl_old = NeighborList(self.lattice.re)
         self.nl_new = NeighborList(self.lattice.re)
@@ -217,17 +221,18 @@ class Simulation:
 
         Each solve removes about a share gamma of the number-density error, while the prediction
         adds compression that grows as dt^2 (gravity moves a particle by g dt^2 in one step), so
-        the density error a packing settles at goes as dt^2 / gamma. ``ppe_gamma`` is meant at
+        the density error a packing settles at goes as dt^2 / gamma. The base value
+        (``ppe_gamma``, or the default of :class:`~multiphase_mps.config.SolverConfig`) is meant at
         the default step (Courant number 0.2 at the velocity scale U); a longer step (a fixed
         ``dt``, a larger Courant number) gets gamma raised as (dt / dt_default)^2, up to 1 (the
         pure density-invariance source of the original MPS, reached at twice the Courant-1 step).
         Measured (stability map, cargo-dump pile, l0 = 1 cm, fixed dt of half the Courant-1 step,
         1.5 s): interior n/n0 - 1 of +2.8 % with gamma fixed at 0.01, +1.2 % with gamma raised in
         proportion to dt, +0.5 % with this rule; at twice the Courant-1 step, +1.1 % with gamma
-        capped at 0.5 and +0.5 % at 1. Shorter steps keep ``ppe_gamma``, so the default run is
+        capped at 0.5 and +0.5 % at 1. Shorter steps keep the base value, so the default run is
         unchanged."""
         reference = 0.2 * self.l0 / self.scene.velocity_scale
-        return min(1.0, self.cfg.ppe_gamma * max(1.0, dt / reference) ** 2)
+        return min(1.0, self.gamma_base * max(1.0, dt / reference) ** 2)
 
     def context(self, nbr, dt, acc, by_material) -> Context:
         return Context(arrays={**self.state.arrays, "acc": acc}, fields=self.state.arrays, nbr=nbr,

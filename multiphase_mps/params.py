@@ -164,9 +164,10 @@ class RunParams:
                            lo=0.0, lo_open=True, hi=1.0)
     ppe_rtol: float = param(1e-8, "", "relative residual at which the PPE solve stops",
                             lo=1e-14, hi=1e-2)
-    ppe_gamma: float = param(0.01, "",
-                             "weight of the density-deviation source in the mixed PPE source",
-                             lo=0.0, hi=1.0)
+    ppe_gamma: float = param(None, "",
+                             "weight of the density-deviation source in the mixed PPE source (none: "
+                             "0.01, or 0.02 in a scene with grains, whose friction changes velocities "
+                             "after the pressure correction)", lo=0.0, hi=1.0, optional=True, type=float)
     jitter: float = param(0.0, "l0", "random displacement of the initial lattice (max, per axis)",
                           lo=0.0, hi=0.2)
     seed: int = param(0, "", "random seed of the jitter", lo=0, hi=2**31 - 1)

@@ -135,7 +135,8 @@ def _base(scenario, params, sim, overrides, unsafe_dt, command) -> dict:
                                "basis": sim.scene.velocity_scale_basis},
             "geometry": geometry_table(sim),
             # what `mps run --resume DIR` needs to rebuild the same simulation
-            "overrides": dict(overrides or {}), "run_options": {"unsafe_dt": bool(unsafe_dt)}}
+            "overrides": None if overrides is None else dict(overrides),
+            "run_options": {"unsafe_dt": bool(unsafe_dt)}}
 
 
 def simulate(scenario: str, overrides: dict[str, str] | None = None, out: Path | None = None,
@@ -148,12 +149,14 @@ def simulate(scenario: str, overrides: dict[str, str] | None = None, out: Path |
     every ``checkpoint_wall_s`` seconds of wall time and when the run stops, so that
     :func:`resume` can continue it.
     """
+    given_params = params is not None
     mod, params, sim = prepare(scenario, overrides, unsafe_dt, params)
     if out is not None:
         out = Path(out)
         check_out_dir(out, overwrite)
     # ---------------------------------------------------------------- nothing written before here
-    base = _base(scenario, params, sim, overrides, unsafe_dt, command)
+    # a run built from a Params object has no --set form to rebuild it from: not resumable
+    base = _base(scenario, params, sim, None if given_params else (overrides or {}), unsafe_dt, command)
     writer = None
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
@@ -182,7 +185,7 @@ def resume(run_dir: Path, end_time: str | None = None, progress: bool = True,
     run_dir = Path(run_dir)
     try:
         old = json.loads((run_dir / "summary.json").read_text())
-        scenario, overrides = old["scenario"], dict(old["overrides"])
+        scenario, overrides = old["scenario"], dict(old["overrides"])  # None: not resumable
         unsafe_dt = bool(old["run_options"]["unsafe_dt"])
     except FileNotFoundError:
         raise InputError("--resume", f"{run_dir} has no summary.json: not a run folder") from None

@@ -52,7 +52,14 @@ def test_state_roundtrip_and_exact_resume(tmp_path):
 def test_density_weight_keeps_the_default_and_grows_with_longer_steps():
     sim = small()
     dt0 = 0.2 * sim.l0 / sim.scene.velocity_scale  # the default step at U
-    g0 = sim.cfg.ppe_gamma
+    g0 = sim.gamma_base
+    assert g0 == 0.01  # water: the default
     assert sim.density_gamma(dt0) == g0 and sim.density_gamma(0.3 * dt0) == g0  # default unchanged
     assert abs(sim.density_gamma(2.5 * dt0) - 6.25 * g0) < 1e-12   # (dt / dt0)^2
     assert sim.density_gamma(20 * dt0) == 1.0                     # the pure density source
+
+
+def test_grains_get_the_stronger_density_weight():
+    grains = prepare("cargo_dump", {"l0": "0.015"})[2]
+    assert grains.gamma_base == 0.02
+    assert prepare("cargo_dump", {"l0": "0.015", "ppe_gamma": "0.05"})[2].gamma_base == 0.05

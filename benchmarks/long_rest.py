@@ -17,7 +17,8 @@ judges the written frames after the settling time:
 
 Cases: the column as is, the column with the opt-in pair stabilisation (``ds_distance=1``, which
 the 2D inviscid column needs to come to rest; README "Known defects") and the cargo-dump pile
-(mu 0.2, l0 = 1 cm). Prints a table and writes ``OUT/long_rest.json``.
+(mu 0.1, l0 = 1 cm: at mu 0.2 the coarse fill arches in the container, issue 3). Prints a table
+and writes ``OUT/long_rest.json``; ``--cases`` reruns some cases and keeps the others' figures.
 """
 from __future__ import annotations
 
@@ -94,6 +95,8 @@ def judge(run_dir: Path, settle: float, kind: str) -> dict:
         half = s["parameters"]["tank_width"]["value"] / 2
         x0 = first[1]
         ids = first[4][x0[:, 1] < drop - 4 * l0]
+        if len(ids) == 0:
+            return {**res, "error": "no pile under the container at the start of the rest"}
 
         def pile(frame):
             sel = np.isin(frame[4], ids)
@@ -124,7 +127,9 @@ def main(argv=None) -> int:
     ap.add_argument("--rest", type=float, default=60.0, help="simulated seconds of rest")
     ap.add_argument("--out", default="benchmarks/results/long_rest")
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--cases", default="pile,column,column_ds1")
     args = ap.parse_args(argv)
+    wanted = set(args.cases.split(","))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     settle_water, settle_pile = 1.0, 4.0
@@ -138,7 +143,7 @@ def main(argv=None) -> int:
 
     def pile():
         d = out / "pile"
-        rc = mps(["run", "cargo_dump", "--out", str(d), "--set", "material=grains_mu02",
+        rc = mps(["run", "cargo_dump", "--out", str(d), "--set", "material=grains_mu01",
                   "--set", "l0=0.01", "--set", f"end_time={settle_pile}", "--set", "frame_dt=1",
                   "--overwrite"])
         if rc == 0:  # the rest, continued from the settled run's checkpoint
@@ -146,11 +151,13 @@ def main(argv=None) -> int:
         return "pile", d, rc, settle_pile, "pile"
 
     t0 = time.perf_counter()
+    jobs = {"pile": (pile,), "column": (column, "column", []),
+            "column_ds1": (column, "column_ds1", ["--set", "ds_distance=1"])}
     with ThreadPoolExecutor(args.jobs) as pool:
-        futs = [pool.submit(pile), pool.submit(column, "column", []),
-                pool.submit(column, "column_ds1", ["--set", "ds_distance=1"])]
+        futs = [pool.submit(*jobs[name]) for name in jobs if name in wanted]
         runs = [f.result() for f in futs]
-    cases = {}
+    old = out / "long_rest.json"
+    cases = json.loads(old.read_text())["cases"] if old.exists() else {}
     for name, d, rc, settle, kind in runs:
         cases[name] = {"exit_code": rc, **(judge(d, settle, kind) if (d / "summary.json").exists() else {})}
     print(f"{'case':<12} {'exit':>4} {'p99 m/s':>9} {'limit':>9} {'max m/s':>9} {'p-noise':>8} "

@@ -8,6 +8,7 @@ and keep the frames and a final state.
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import sys
@@ -212,6 +213,21 @@ def resume(run_dir: Path, end_time: str | None = None, progress: bool = True,
                     checkpoint_wall_s=checkpoint_wall_s)
 
 
+def landing_step(t: float, dt: float, t_next: float) -> float:
+    """The step that lands on the next frame (or end) time ``t_next`` in equal steps.
+
+    The k = ceil((t_next - t) / dt) steps left to it are made equal, so every step is between
+    (k - 1)/k and 1 of the nominal ``dt``; shortening only the last step instead would leave an
+    arbitrarily short one just before each frame, and the pressure written in the frame would
+    be that step's: the PPE's density term goes as 1/dt^2 (a resting column's frames read
+    27 % of rho g h too high that way).
+    """
+    left = t_next - t
+    if left <= 0.0:
+        return dt
+    return left / max(1, math.ceil(left / dt - 1e-9))
+
+
 def _execute(mod, scenario, params, sim, out, writer, base, prog: Progress, fresh: bool, progress,
              max_steps, log, checkpoint_wall_s) -> RunResult:
     """The run loop shared by :func:`simulate` and :func:`resume`."""
@@ -287,10 +303,8 @@ def _execute(mod, scenario, params, sim, out, writer, base, prog: Progress, fres
         while sim.state.time < end_time - 1e-12 and (max_steps is None or sim.state.step < max_steps):
             if stop:
                 raise KeyboardInterrupt
-            # land exactly on the next frame time and on the end time (shortens one step)
-            t_next = min(end_time, sim.state.next_frame * frame_dt)
-            if sim.state.time + sim.state.dt > t_next - 1e-12 * frame_dt and t_next > sim.state.time:
-                sim.state.dt = t_next - sim.state.time
+            sim.state.dt = landing_step(sim.state.time, sim.state.dt,
+                                        min(end_time, sim.state.next_frame * frame_dt))
             sim.step()
             with sim.timers("probes"):
                 sample()

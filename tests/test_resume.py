@@ -144,3 +144,17 @@ def test_resume_refuses_what_it_cannot_continue(tmp_path, uninterrupted):
     subprocess.run(["cp", "-r", str(uninterrupted), str(copy)], check=True)
     done = resume(copy, end_time="0.24", progress=False, log=lambda *a, **k: None)
     assert done.status == "completed" and len(read_pvd(copy)) == frames + 2
+
+
+def test_steps_land_on_frames_in_equal_steps():
+    from multiphase_mps.run import landing_step
+
+    dt = landing_step(0.0, 0.003, 0.1)  # 34 steps of 0.1/34, not 33 of 0.003 and one of 0.001
+    assert abs(dt - 0.1 / 34) < 1e-15 and dt <= 0.003
+    t, steps = 0.0, 0
+    while t < 0.1 - 1e-12:
+        t += landing_step(t, 0.003, 0.1)
+        steps += 1
+    assert steps == 34 and abs(t - 0.1) < 1e-12
+    assert landing_step(0.0, 0.05, 0.1) == 0.05  # lands already
+    assert landing_step(0.0999999, 0.05, 0.1) == pytest.approx(1e-7)  # only a sliver left

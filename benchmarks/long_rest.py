@@ -128,6 +128,8 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="benchmarks/results/long_rest")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--cases", default="pile,column,column_ds1")
+    ap.add_argument("--judge-only", action="store_true",
+                    help="judge the case folders already under --out, run nothing")
     args = ap.parse_args(argv)
     wanted = set(args.cases.split(","))
     out = Path(args.out)
@@ -153,9 +155,19 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     jobs = {"pile": (pile,), "column": (column, "column", []),
             "column_ds1": (column, "column_ds1", ["--set", "ds_distance=1"])}
-    with ThreadPoolExecutor(args.jobs) as pool:
-        futs = [pool.submit(*jobs[name]) for name in jobs if name in wanted]
-        runs = [f.result() for f in futs]
+    if args.judge_only:
+        settles = {"pile": (settle_pile, "pile"), "column": (settle_water, "water"),
+                   "column_ds1": (settle_water, "water")}
+        runs = []
+        for name in jobs:
+            d = out / name
+            if name in wanted and (d / "summary.json").exists():
+                status = json.loads((d / "summary.json").read_text())["status"]
+                runs.append((name, d, 0 if status == "completed" else 1, *settles[name]))
+    else:
+        with ThreadPoolExecutor(args.jobs) as pool:
+            futs = [pool.submit(*jobs[name]) for name in jobs if name in wanted]
+            runs = [f.result() for f in futs]
     old = out / "long_rest.json"
     cases = json.loads(old.read_text())["cases"] if old.exists() else {}
     for name, d, rc, settle, kind in runs:

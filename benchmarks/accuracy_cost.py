@@ -36,13 +36,13 @@ import numpy as np
 
 #: case -> (levels of l0, fixed settings, what the error is)
 CASES = {
-    "hydrostatic": ([0.04, 0.02, 0.01, 0.005], {"end_time": "1.5", "settle_time": "1"},
+    "hydrostatic": ([0.025, 0.0167, 0.0111, 0.0074], {"end_time": "1.5", "settle_time": "1"},
                     "RMS (p - rho g (h - z)) / rho g h"),
     "dam_break": ([0.15 / 15, 0.15 / 20, 0.15 / 30, 0.15 / 46], {"end_time": "0.27", "frame_dt": "0.1"},
                   "RMS Z(T), T <= 2.8"),
     "droplet": ([0.0015, 0.001, 0.00075, 0.0005], {"end_time": "0.6", "settle_time": "0.3", "frame_dt": "0.3"},
                 "|p_inside - sigma/R| / (sigma/R)"),
-    "cargo_dump": ([0.02, 0.014, 0.01, 0.007], {"material": "grains_mu02", "end_time": "3", "frame_dt": "1"},
+    "cargo_dump": ([0.015, 0.012, 0.01, 0.007], {"material": "grains_mu02", "end_time": "3", "frame_dt": "1"},
                    "|angle - angle(finest)| [deg]"),
 }
 

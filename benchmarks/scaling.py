@@ -29,10 +29,10 @@ def dam_break_at(target: int, dim: int):
     probe_cells = 20 if dim == 2 else 8
     _, _, sim = prepare("dam_break", {"l0": str(0.15 / probe_cells), "dim": str(dim), "end_time": "10"})
     n_probe = sim.state.n
-    cells = probe_cells * (target / n_probe) ** (1.0 / dim)
+    cells = max(8.0, probe_cells * (target / n_probe) ** (1.0 / dim))  # 8 across: the coarsest allowed
     for _ in range(3):  # walls grow as a lower power than the bulk: correct once or twice
         _, params, sim = prepare("dam_break", {"l0": f"{0.15 / cells:.8g}", "dim": str(dim), "end_time": "10"})
-        cells *= (target / sim.state.n) ** (1.0 / dim)
+        cells = max(8.0, cells * (target / sim.state.n) ** (1.0 / dim))
         if abs(sim.state.n / target - 1) < 0.08:
             break
     return params, sim

@@ -14,6 +14,9 @@ class InputError(ValueError):
         self.message = message
         super().__init__(f"{field}: {message}")
 
+    def __reduce__(self):  # picklable, so a process pool can hand it back
+        return (InputError, (self.field, self.message))
+
 
 class SimulationUnstable(RuntimeError):
     """A run stopped by the blow-up detection; carries the diagnostic (exit code 3)."""
@@ -31,6 +34,10 @@ class SimulationUnstable(RuntimeError):
             f"unstable at step {step}, t = {time:.6g} s: {check}: {detail}; limit: {limit}; "
             f"particle ids: [{ids}]{more}"
         )
+
+    def __reduce__(self):
+        return (SimulationUnstable, (self.check, self.step, self.time, self.particle_ids, self.limit,
+                                     self.detail))
 
     def as_dict(self) -> dict:
         return {"check": self.check, "step": self.step, "time": self.time,

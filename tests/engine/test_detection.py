@@ -113,3 +113,15 @@ def test_a_particle_thrown_over_the_wall_escapes_and_the_run_goes_on():
     assert sim.state.ledger["escaped"] == 1 and sim.state.extra["escaped"][0][0] == pid
     # its energy leaves with it: the ledger holds it, so the budget still closes
     assert abs(sim.state.ledger["escaped_energy"] - (ke + pe)) < 0.05 * abs(ke + pe)
+
+
+def test_errors_cross_process_boundaries():
+    """A sweep or benchmark runs cells in a process pool: its errors must pickle."""
+    import pickle
+
+    from multiphase_mps.errors import InputError
+
+    e = pickle.loads(pickle.dumps(InputError("l0", "got 5 m: allowed (0, 1] m")))
+    assert (e.field, e.message) == ("l0", "got 5 m: allowed (0, 1] m")
+    u = pickle.loads(pickle.dumps(SimulationUnstable("speed", 3, 0.1, [4, 5], "|u| <= 1", "2 m/s")))
+    assert u.as_dict() == SimulationUnstable("speed", 3, 0.1, [4, 5], "|u| <= 1", "2 m/s").as_dict()

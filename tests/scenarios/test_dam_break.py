@@ -4,9 +4,9 @@ Bounds (RMS of Z over T <= 2.8). Recorded convergence run of this code (2D, C = 
 
 | l0 | particles | vs Koshizuka-Oka MPS | vs Martin-Moyce |
 |---|---|---|---|
-| 0.15/20 | 800 | 0.134 | 0.199 |
-| 0.15/30 | 1,800 | 0.080 | 0.208 |
-| 0.15/46 (default) | 4,232 | 0.065 | 0.244 |
+| 0.15/20 | 800 | 0.135 | 0.185 |
+| 0.15/30 | 1,800 | 0.093 | 0.190 |
+| 0.15/46 (default) | 4,232 | 0.062 | 0.222 |
 
 The default lane runs l0 = 0.15/30 against the issue's own bounds (0.10, 0.30); the slow lane runs
 the default resolution against them too.

@@ -541,5 +541,5 @@ class Simulation:
                   "escaped": led.get("escaped_energy", 0.0)}
         budget["unaccounted"] = (ke + pe + budget["escaped"] - e0) - budget["collisions"] - budget["pressure"] - \
             budget["stabilization"] - sum(terms.values())
-        budget["unit"] = "J/m" if self.dim == 2 else "J"
+        budget["unit"] = self.energy_unit
         return budget

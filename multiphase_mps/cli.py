@@ -1,4 +1,5 @@
-"""The ``mps`` command line: ``mps run SCENARIO [...]``, ``mps run --resume DIR`` and ``mps list``.
+"""The ``mps`` command line: ``mps run SCENARIO [...]``, ``mps run --resume DIR``, ``mps list``
+and ``mps sweep SCENARIO --grid NAME=V1,V2 [...]``.
 
 Bad input is one line on stderr naming the field and the allowed range, exit code 2, no
 traceback, nothing written. A run stopped by the blow-up detection exits 3; Ctrl-C exits 130.
@@ -114,6 +115,28 @@ def _cmd_run(args, argv) -> int:
     return res.exit_code
 
 
+def _cmd_sweep(args) -> int:
+    """``mps sweep``: every combination of the grids, one run each, on Dask (:mod:`.sweep`).
+
+    Exit code 0 when every run completed, 1 when any did not (the table says which), 2 for bad
+    input (nothing run), 130 on Ctrl-C."""
+    from .sweep import parse_grid, run_sweep, sweep_exit_code
+
+    workers = None
+    if args.workers is not None:
+        try:
+            workers = int(args.workers)
+        except ValueError:
+            raise InputError("--workers", f"cannot read {args.workers!r}; allowed: an integer >= 1") from None
+    rows = run_sweep(args.scenario, parse_grid(args.grid), _parse_sets(args.set), out=args.out,
+                     workers=workers, scheduler=args.scheduler, progress=not args.quiet,
+                     log=(lambda *a, **k: None) if args.quiet else print)
+    for row in rows:
+        if row["status"] != "completed":
+            print(f"{row['run']}: {row['status']}: {row['error']}", file=sys.stderr)
+    return sweep_exit_code(rows)
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     ap = argparse.ArgumentParser(prog="mps", description="multiphase-mps: grains and liquids with MPS")
@@ -132,12 +155,28 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--checkpoint-every", type=float, default=60.0, metavar="SECONDS",
                    help="wall seconds between checkpoints besides the one after every frame (60)")
     r.add_argument("--quiet", action="store_true", help="no progress bar or tables")
+    sw = sub.add_parser("sweep", help="run every combination of a parameter grid on Dask")
+    sw.add_argument("scenario", help="a scenario from `mps list`")
+    sw.add_argument("--grid", action="append", metavar="NAME=V1,V2,...", default=[],
+                    help="values of one parameter (repeatable; every combination is one run; "
+                         "separate with ';' instead where a value holds commas)")
+    sw.add_argument("--set", action="append", metavar="NAME=VALUE", default=[],
+                    help="a parameter common to every run (repeatable)")
+    sw.add_argument("--out", help="sweep folder (default: runs/sweep_SCENARIO); re-running into it "
+                                  "skips the completed runs")
+    sw.add_argument("--workers", default=None,
+                    help="worker processes of the local cluster (default: one per core)")
+    sw.add_argument("--scheduler", metavar="ADDRESS",
+                    help="use the Dask scheduler at ADDRESS (tcp://host:8786) instead of a local cluster")
+    sw.add_argument("--quiet", action="store_true", help="no progress bar")
     lst = sub.add_parser("list", help="list scenarios and materials")
     lst.add_argument("--details", action="store_true", help="every parameter with unit and range")
     args = ap.parse_args(argv)
     try:
         if args.command == "list":
             return _cmd_list(args)
+        if args.command == "sweep":
+            return _cmd_sweep(args)
         return _cmd_run(args, argv)
     except InputError as exc:
         print(f"error: {exc.field}: {exc.message}", file=sys.stderr)

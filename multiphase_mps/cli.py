@@ -1,5 +1,5 @@
-"""The ``mps`` command line: ``mps run SCENARIO [...]``, ``mps run --resume DIR``, ``mps list``
-and ``mps sweep SCENARIO --grid NAME=V1,V2 [...]``.
+"""The ``mps`` command line: ``mps run SCENARIO [...]``, ``mps run --resume DIR``, ``mps list``,
+``mps sweep SCENARIO --grid NAME=V1,V2 [...]`` and ``mps animate DIR``.
 
 Bad input is one line on stderr naming the field and the allowed range, exit code 2, no
 traceback, nothing written. A run stopped by the blow-up detection exits 3; Ctrl-C exits 130.
@@ -137,6 +137,16 @@ def _cmd_sweep(args) -> int:
     return sweep_exit_code(rows)
 
 
+def _cmd_animate(args) -> int:
+    """``mps animate``: a GIF or MP4 of a run's frames, rendered in a child process (:mod:`.animate`)."""
+    from .animate import animate_in_subprocess, check_animation
+
+    out, fps = check_animation(Path(args.dir), args.by, args.out, args.fps)
+    ok, msg = animate_in_subprocess(Path(args.dir), args.by, out, fps)
+    print(msg if ok else f"error: {msg}", file=sys.stdout if ok else sys.stderr)
+    return 0 if ok else 1
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     ap = argparse.ArgumentParser(prog="mps", description="multiphase-mps: grains and liquids with MPS")
@@ -169,6 +179,11 @@ def main(argv: list[str] | None = None) -> int:
     sw.add_argument("--scheduler", metavar="ADDRESS",
                     help="use the Dask scheduler at ADDRESS (tcp://host:8786) instead of a local cluster")
     sw.add_argument("--quiet", action="store_true", help="no progress bar")
+    an = sub.add_parser("animate", help="a GIF or MP4 of a run's frames (pyvista, off-screen)")
+    an.add_argument("dir", metavar="DIR", help="a run folder (with frames.pvd)")
+    an.add_argument("--by", default="material", help="colour by material, pressure or speed")
+    an.add_argument("--out", help="FILE.gif or FILE.mp4 (default: DIR/animation_BY.mp4)")
+    an.add_argument("--fps", default="10", help="frames per second of the animation (10)")
     lst = sub.add_parser("list", help="list scenarios and materials")
     lst.add_argument("--details", action="store_true", help="every parameter with unit and range")
     args = ap.parse_args(argv)
@@ -177,6 +192,8 @@ def main(argv: list[str] | None = None) -> int:
             return _cmd_list(args)
         if args.command == "sweep":
             return _cmd_sweep(args)
+        if args.command == "animate":
+            return _cmd_animate(args)
         return _cmd_run(args, argv)
     except InputError as exc:
         print(f"error: {exc.field}: {exc.message}", file=sys.stderr)

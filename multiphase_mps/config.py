@@ -28,6 +28,9 @@ class SolverConfig:
         Fixed time step [s]; None for the adaptive one.
     unsafe_dt : bool
         Let a fixed ``dt`` pass its limit on purpose (stability stress tests).
+    ppe_reuse : int
+        Most time steps one multigrid hierarchy of the PPE serves
+        (:class:`~multiphase_mps.ppe_reuse.HierarchyReuse`; 1 rebuilds it every step).
     ppe_rtol, ppe_gamma, compressibility
         See :class:`~multiphase_mps.ppe.PressureSolver`; ``ppe_gamma`` None picks
         :data:`GAMMA_DEFAULT`, or :data:`GAMMA_AFTER_CORRECTION` in a scene with a term that
@@ -63,6 +66,7 @@ class SolverConfig:
     re_factor: float = 2.1
     ppe_rtol: float = 1e-8
     ppe_gamma: float | None = None
+    ppe_reuse: int = 20
     compressibility: float = 1e-9
     ppe_method: str = "amg-cg"
     surface_beta: float | None = None

@@ -29,6 +29,7 @@ from .neighbors import NeighborList, cell_sort_permutation
 from .operators import MATERIAL
 from .plan import build_plan
 from .ppe import PressureSolver
+from .ppe_reuse import HierarchyReuse
 from .scene import Scene
 from .state import RunState
 from .terms import Context, Stage
@@ -132,6 +133,7 @@ class Simulation:
         self.ppe = PressureSolver(self.lattice.lap_coef, self.lattice.grad_coef, self.lattice.n0,
                                   gamma=self.gamma_base, rtol=config.ppe_rtol,
                                   compressibility=config.compressibility, method=config.ppe_method)
+        self.hierarchy = HierarchyReuse(config.ppe_reuse) if config.ppe_method == "amg-cg" else None
         self.nl_old = NeighborList(self.lattice.re)
         self.nl_new = NeighborList(self.lattice.re)
         self.timers = StageTimer()
@@ -271,8 +273,12 @@ class Simulation:
         with T("events"):
             self._events()
         # --- 1. cell sort and neighbours at x^n -------------------------------------------
+        # the arrays are cell-sorted when the PPE gets a new multigrid hierarchy; in between the
+        # order is kept so that the reused hierarchy's rows stay the same particles (ppe_reuse)
+        rebuild = self.hierarchy is None or self.hierarchy.due(st)
         with T("neighbours"):
-            st.permute(cell_sort_permutation(st.arrays["x"], self.lattice.re))
+            if rebuild:
+                st.permute(cell_sort_permutation(st.arrays["x"], self.lattice.re))
             a = st.arrays
             self.nl_old.build(a["x"])
         mat_rows, by_material = self._rows()
@@ -318,7 +324,12 @@ class Simulation:
                              a["free_surface"])
         # --- 4. one PPE for every material, pressure correction -------------------------------
         self.ppe.gamma = self.density_gamma(dt)
-        res = self.ppe.solve(x, v, a["n"], a["rho"], a["kind"], a["free_surface"], nl, dt, a["p"])
+        pre = None if self.hierarchy is None else \
+            (lambda A: self.hierarchy.preconditioner(A, st, rebuild))
+        res = self.ppe.solve(x, v, a["n"], a["rho"], a["kind"], a["free_surface"], nl, dt, a["p"],
+                             pre)
+        if self.hierarchy is not None:
+            self.hierarchy.record(st, res.iterations)
         T.add("ppe_assembly", res.t_assembly)
         T.add("ppe_setup", res.t_setup)
         T.add("ppe_solve", res.t_solve)
@@ -498,12 +509,15 @@ class Simulation:
         self.collisions = 0
         self.ppe_iterations = 0
         self.ppe_max_iterations = 0
+        if self.hierarchy is not None:
+            self.hierarchy.builds = 0
 
     def counters(self) -> dict:
         """The run's counters (per-term calls, seconds and work, collisions, PPE, timers)."""
         return {"terms": [[pt.calls, pt.seconds, pt.work] for pt in self.plan.terms],
                 "collisions": self.collisions, "ppe_iterations": self.ppe_iterations,
                 "ppe_max_iterations": self.ppe_max_iterations, "timers": dict(self.timers.seconds),
+                "ppe_hierarchies": self.hierarchy.builds if self.hierarchy is not None else 0,
                 "regrowths": [self.nl_old.regrowths, self.nl_new.regrowths]}
 
     def restore_counters(self, c: dict) -> None:
@@ -512,6 +526,8 @@ class Simulation:
         self.collisions = int(c["collisions"])
         self.ppe_iterations = int(c["ppe_iterations"])
         self.ppe_max_iterations = int(c["ppe_max_iterations"])
+        if self.hierarchy is not None:
+            self.hierarchy.builds = int(c.get("ppe_hierarchies", 0))
         self.timers.seconds.clear()
         self.timers.seconds.update({k: float(v) for k, v in c["timers"].items()})
         self.nl_old.regrowths, self.nl_new.regrowths = (int(r) for r in c["regrowths"])

@@ -168,6 +168,8 @@ class RunParams:
                              "weight of the density-deviation source in the mixed PPE source (none: "
                              "0.01, or 0.02 in a scene with grains, whose friction changes velocities "
                              "after the pressure correction)", lo=0.0, hi=1.0, optional=True, type=float)
+    ppe_reuse: int = param(20, "steps", "most time steps one multigrid hierarchy of the PPE is reused "
+                           "(1: rebuilt every step; see multiphase_mps.ppe_reuse)", lo=1, hi=1000)
     jitter: float = param(0.0, "l0", "random displacement of the initial lattice (max, per axis)",
                           lo=0.0, hi=0.2)
     seed: int = param(0, "", "random seed of the jitter", lo=0, hi=2**31 - 1)

@@ -16,9 +16,11 @@ correction of step 5 uses; ``alpha`` [1/Pa] is the optional quasi-compressibilit
 2001 that keeps a closed, surface-free region solvable). With a single density the equation is
 the familiar :math:`\\nabla^2 p = \\rho/\\Delta t\\,\\ldots` multiplied by ``1/rho``.
 
-Free-surface particles are Dirichlet rows (``p = 0``) and are removed from the system. Multiplied
-by ``-lambda0 n0 / (2d)`` the remaining system ``A p = b`` is symmetric positive definite and is
-assembled as CSR straight from the neighbour list (columns sorted, diagonal included), then solved
+Free-surface particles are Dirichlet rows (``p = 0``): they stay in the system as decoupled rows
+``d_i p_i = 0`` and their columns are dropped from their neighbours' rows, so every non-dummy
+particle keeps its unknown while it enters and leaves the surface (which lets the multigrid
+hierarchy be reused, :mod:`~multiphase_mps.ppe_reuse`). Multiplied by ``-lambda0 n0 / (2d)`` the
+system ``A p = b`` is symmetric positive definite and is assembled as CSR straight from the neighbour list (columns sorted, diagonal included), then solved
 by CG preconditioned with a Ruge–Stüben algebraic multigrid (pyamg), the fastest pairing measured
 on these machines (``shared/spec/ecosystem.md`` section 3). A sparse direct solve is offered as the
 reference for tests only.
@@ -38,13 +40,18 @@ from .operators import DUMMY, divergence_sum
 
 
 @njit(cache=True)
-def unknown_numbering(kind, surface):
-    """Unknown index of each particle (-1 for Dirichlet or dummy) and the particle of each unknown."""
+def unknown_numbering(kind):
+    """Unknown index of each particle (-1 for a dummy) and the particle of each unknown.
+
+    Every fluid, grain and wall particle is an unknown, free-surface ones included (their rows
+    are ``p_i = 0``): the numbering then changes only when particles are added or removed, which
+    lets a multigrid hierarchy be reused over several steps (:mod:`~multiphase_mps.ppe_reuse`).
+    """
     n = kind.shape[0]
     unknown_of = np.full(n, -1, dtype=np.int64)
     m = 0
     for i in range(n):
-        if kind[i] != DUMMY and not surface[i]:
+        if kind[i] != DUMMY:
             unknown_of[i] = m
             m += 1
     rows = np.empty(m, dtype=np.int64)
@@ -55,19 +62,27 @@ def unknown_numbering(kind, surface):
 
 
 @njit(cache=True, parallel=True)
-def _row_lengths(rows, unknown_of, start, nbr, length):
+def _row_lengths(rows, unknown_of, surface, start, nbr, length):
     for r in prange(rows.shape[0]):
         i = rows[r]
         m = 1
-        for k in range(start[i], start[i + 1]):
-            if unknown_of[nbr[k]] >= 0:
-                m += 1
+        if not surface[i]:
+            for k in range(start[i], start[i + 1]):
+                j = nbr[k]
+                if unknown_of[j] >= 0 and not surface[j]:
+                    m += 1
         length[r] = m
 
 
 @njit(cache=True, parallel=True)
-def _fill_matrix(rows, unknown_of, kind, rho, start, nbr, w, diag_extra, indptr, indices, data):
-    """Row r (particle i): sum_j c_ij w_ij (p_i - p_j) + diag_extra p_i, columns ascending."""
+def _fill_matrix(rows, unknown_of, surface, kind, rho, start, nbr, w, diag_extra, indptr, indices,
+                 data):
+    """Row r (particle i): sum_j c_ij w_ij (p_i - p_j) + diag_extra p_i, columns ascending.
+
+    A free-surface row is ``d_i p_i = 0`` with ``d_i`` the diagonal its Laplacian row would have
+    (so the matrix stays well scaled for the multigrid); a surface neighbour's ``p_j = 0`` leaves
+    only its share on the diagonal, so the matrix stays symmetric.
+    """
     for r in prange(rows.shape[0]):
         i = rows[r]
         pos = indptr[r]
@@ -79,9 +94,9 @@ def _fill_matrix(rows, unknown_of, kind, rho, start, nbr, w, diag_extra, indptr,
                 continue
             cw = 2.0 / (rho[i] + rho[j]) * w[k]
             diag += cw
+            if surface[i] or surface[j]:
+                continue  # Dirichlet row, or Dirichlet neighbour p_j = 0: diagonal only
             cj = unknown_of[j]
-            if cj < 0:
-                continue  # Dirichlet neighbour, p_j = 0: stays on the diagonal only
             if diag_pos < 0 and cj > r:
                 diag_pos = pos
                 indices[pos] = r
@@ -92,14 +107,19 @@ def _fill_matrix(rows, unknown_of, kind, rho, start, nbr, w, diag_extra, indptr,
         if diag_pos < 0:
             diag_pos = pos
             indices[pos] = r
+        if diag <= 0.0:
+            diag = 1.0 / rho[i]  # an isolated particle (always a surface one): any positive value
         data[diag_pos] = diag
 
 
 @njit(cache=True, parallel=True)
-def _source(rows, x, u, n, kind, start, nbr, w, grad_coef, n0, gamma, dt, scale, b):
-    """b = -lambda0 n0/(2d) [ (1-gamma)/dt div u* - gamma/dt^2 (n* - n0)/n0 ]."""
+def _source(rows, surface, x, u, n, kind, start, nbr, w, grad_coef, n0, gamma, dt, scale, b):
+    """b = -lambda0 n0/(2d) [ (1-gamma)/dt div u* - gamma/dt^2 (n* - n0)/n0 ]; 0 on the surface."""
     for r in prange(rows.shape[0]):
         i = rows[r]
+        if surface[i]:
+            b[r] = 0.0
+            continue
         div_u = grad_coef * divergence_sum(i, x, u, kind, start, nbr, w)
         src = (1.0 - gamma) / dt * div_u - gamma / (dt * dt) * (n[i] - n0) / n0
         b[r] = -scale * src
@@ -152,48 +172,54 @@ class PressureSolver:
         self.last: PPEResult | None = None
 
     def assemble(self, x, u, n, rho, kind, surface, nl, dt):
-        """Return (A, b, rows) of the reduced SPD system for the current state."""
-        unknown_of, rows = unknown_numbering(kind, surface)
+        """Return (A, b, rows) of the SPD system for the current state (every non-dummy particle
+        an unknown, surface ones as ``p_i = 0`` rows)."""
+        unknown_of, rows = unknown_numbering(kind)
         m = rows.shape[0]
         length = np.empty(m, dtype=np.int64)
-        _row_lengths(rows, unknown_of, nl.start, nl.j, length)
+        _row_lengths(rows, unknown_of, surface, nl.start, nl.j, length)
         indptr = np.zeros(m + 1, dtype=np.int64)
         np.cumsum(length, out=indptr[1:])
         nnz = int(indptr[-1])
         indices = np.empty(nnz, dtype=np.int32)
         data = np.empty(nnz, dtype=np.float64)
         diag_extra = self.scale * self.compressibility / (dt * dt)
-        _fill_matrix(rows, unknown_of, kind, rho, nl.start, nl.j, nl.w, diag_extra,
+        _fill_matrix(rows, unknown_of, surface, kind, rho, nl.start, nl.j, nl.w, diag_extra,
                      indptr, indices, data)
         if nnz < 2**31:
             indptr = indptr.astype(np.int32)
         A = sp.csr_matrix((data, indices, indptr), shape=(m, m))
         A.has_sorted_indices = True
         b = np.empty(m, dtype=np.float64)
-        _source(rows, x, u, n, kind, nl.start, nl.j, nl.w, self.grad_coef, self.n0, self.gamma,
-                dt, self.scale, b)
+        _source(rows, surface, x, u, n, kind, nl.start, nl.j, nl.w, self.grad_coef, self.n0,
+                self.gamma, dt, self.scale, b)
         return A, b, rows
 
-    def solve(self, x, u, n, rho, kind, surface, nl, dt, p):
+    def solve(self, x, u, n, rho, kind, surface, nl, dt, p, preconditioner=None):
         """Solve for the pressure and write it into ``p`` (surface and dummies get 0).
 
         ``p`` on entry holds the last pressure, used as the initial guess (warm start).
+        ``preconditioner(A) -> (M, seconds)`` supplies the multigrid preconditioner (a reused
+        hierarchy, :class:`~multiphase_mps.ppe_reuse.HierarchyReuse`); None builds a new one.
         """
         t0 = time.perf_counter()
         A, b, rows = self.assemble(x, u, n, rho, kind, surface, nl, dt)
         t1 = time.perf_counter()
         m = rows.shape[0]
-        x0 = p[rows]
+        x0 = np.where(surface[rows], 0.0, p[rows])
         iterations = 0
+        t_setup = 0.0
         if m == 0:
-            sol, t2 = x0, t1
+            sol = x0
         elif self.method == "direct":
             sol = spla.spsolve(A.tocsc(), b)
-            t2 = time.perf_counter()
         else:
-            ml = pyamg.ruge_stuben_solver(A, max_coarse=50)
-            t2 = time.perf_counter()
-            M = ml.aspreconditioner(cycle="V")
+            if preconditioner is None:
+                ts = time.perf_counter()
+                M = pyamg.ruge_stuben_solver(A, max_coarse=50).aspreconditioner(cycle="V")
+                t_setup = time.perf_counter() - ts
+            else:
+                M, t_setup = preconditioner(A)
             counter = [0]
 
             def _count(_xk):
@@ -209,7 +235,8 @@ class PressureSolver:
             if self.method != "direct" else bool(np.all(np.isfinite(sol)))
         p[:] = 0.0
         p[rows] = sol
-        self.last = PPEResult(m, iterations, res, converged, t1 - t0,
-                              (t2 - t1) if self.method != "direct" else 0.0,
-                              t3 - t2 if self.method != "direct" else t2 - t1)
+        p[surface] = 0.0
+        interior = int(m - np.count_nonzero(surface[rows]))
+        self.last = PPEResult(interior, iterations, res, converged, t1 - t0, t_setup,
+                              t3 - t1 - t_setup)
         return self.last

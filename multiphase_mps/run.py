@@ -51,6 +51,7 @@ class RunResult:
 def solver_config(params, unsafe_dt: bool = False) -> SolverConfig:
     return SolverConfig(courant=params.courant, dt=params.dt, unsafe_dt=unsafe_dt,
                         ppe_rtol=params.ppe_rtol, ppe_gamma=params.ppe_gamma,
+                        ppe_reuse=params.ppe_reuse,
                         ds_distance=params.ds_distance)
 
 
@@ -378,6 +379,7 @@ def summary(res: RunResult, base: dict) -> dict:
             "stages_s": dict(sim.timers.seconds),
             "ppe_iterations_mean": sim.ppe_iterations / steps if steps else 0.0,
             "ppe_iterations_max": sim.ppe_max_iterations,
+            "ppe_hierarchies": sim.hierarchy.builds if sim.hierarchy is not None else steps,
             "collisions": sim.collisions,
             "neighbour_list_regrowths": sim.nl_old.regrowths + sim.nl_new.regrowths}
     return {**base, "status": res.status, "exit_code": res.exit_code, "diagnostic": res.diagnostic,

@@ -1,0 +1,118 @@
+"""Reuse of the PPE's algebraic-multigrid hierarchy over several time steps.
+
+The Ruge–Stüben setup (strength graph, C/F splitting, interpolation, Galerkin coarse operators)
+costs about as much as the CG solve it preconditions, every step. Between two steps the
+particles move by at most a fraction of ``l0``, so the matrix changes little; what keeps a
+hierarchy from being reused is only the numbering. The engine therefore
+
+- numbers every fluid, grain and wall particle as an unknown, free-surface ones included as
+  ``p_i = 0`` rows (:func:`~multiphase_mps.ppe.unknown_numbering`), so the system keeps its size
+  while particles enter and leave the surface;
+- cell-sorts the particle arrays only when the hierarchy is rebuilt, so row ``r`` stays the same
+  particle in between.
+
+A reused hierarchy is left exactly as built, a fixed symmetric positive-definite preconditioner,
+so CG remains correct. (Swapping its fine level for the current matrix, pyamg's
+``change_solve_matrix``, was measured to double the iterations: a hydrostatic column at l0 = 1 cm,
+15 instead of 7 after one step, while the untouched hierarchy needed 7 even five steps on.)
+
+When to rebuild is a cost balance counted in CG iterations, so that the decision is
+deterministic (a resumed run makes the same ones): a setup costs about :data:`SETUP_COST`
+iterations, and each solve with an aged hierarchy needs ``e_k`` iterations more than the first
+solve after the build. The mean cost of a cycle of ``L`` solves, ``(SETUP_COST + sum e_k) / L``,
+is smallest when the newest excess reaches it, so the hierarchy is rebuilt once
+``e_L > (SETUP_COST + sum e_k) / L``. A calm scene (a resting column: about 0.3 extra iterations
+after 20 steps) keeps its hierarchy for up to ``max_steps``; a splashing one, whose particles
+enter and leave the free surface every step, rebuilds every few steps. It is also rebuilt when
+there is none, and when particles were added or removed.
+
+Exact resume: the matrix the hierarchy was built from is part of the run state
+(:attr:`~multiphase_mps.state.RunState.store`), and the build step, particle count and iteration
+counts are in :attr:`~multiphase_mps.state.RunState.extra`. The setup is deterministic, so a
+resumed run rebuilds the very same hierarchy and makes the same rebuild decisions as an
+uninterrupted one. The same path serves the roll-back of a step that failed detection.
+"""
+from __future__ import annotations
+
+import time
+
+import pyamg
+import scipy.sparse as sp
+
+KEY = "ppe_hierarchy"
+#: cost of one Ruge–Stüben setup in V-cycle-preconditioned CG iterations, measured on the dam
+#: break (2D, 2 cores): 37 ms against 3.0 ms per iteration at 23.6k particles, 9.4 ms against
+#: 1.0 ms at 5.9k
+SETUP_COST = 10.0
+_ARRAYS = ("data", "indices", "indptr")
+
+
+def _setup(A):
+    return pyamg.ruge_stuben_solver(A, max_coarse=50)
+
+
+class HierarchyReuse:
+    """Decides when to rebuild the multigrid hierarchy and hands out its preconditioner.
+
+    Parameters
+    ----------
+    max_steps : int
+        Most steps one hierarchy serves (1: rebuild every step, the plain method).
+    setup_cost : float
+        Cost of a setup in CG iterations (the module docstring).
+    """
+
+    def __init__(self, max_steps: int = 20, setup_cost: float = SETUP_COST):
+        if max_steps < 1:
+            raise ValueError("max_steps must be at least 1")
+        self.max_steps = int(max_steps)
+        self.setup_cost = float(setup_cost)
+        self._ml = None
+        self._token = None
+        #: hierarchies built in this process (reported in the summary)
+        self.builds = 0
+
+    def due(self, state) -> bool:
+        """Whether the next solve gets a new hierarchy; decide before the step's cell sort."""
+        h = state.extra.get(KEY)
+        if self.max_steps == 1 or h is None or h["particles"] != state.n:
+            return True
+        if state.step - h["step"] >= self.max_steps:
+            return True
+        if h["solves"] == 0:
+            return False
+        newest = h["last_iterations"] - h["first_iterations"]
+        return newest > (self.setup_cost + h["excess"]) / h["solves"]
+
+    def preconditioner(self, A, state, rebuild: bool):
+        """Return (M, seconds): the V-cycle preconditioner for ``A``, new or reused."""
+        t0 = time.perf_counter()
+        h = state.extra.get(KEY)
+        if rebuild or h is None or h["unknowns"] != A.shape[0]:
+            token = h["token"] + 1 if h is not None else 1
+            for name in _ARRAYS:
+                state.store[f"{KEY}.{name}"] = getattr(A, name).copy()
+            state.extra[KEY] = {"token": token, "step": state.step, "particles": state.n,
+                                "unknowns": int(A.shape[0]), "solves": 0, "first_iterations": 0,
+                                "last_iterations": 0, "excess": 0}
+            self._ml, self._token = _setup(A), token
+            self.builds += 1
+        else:
+            if self._token != h["token"]:
+                # resumed, or a failed step rolled back: the state's matrix, not ours
+                A0 = sp.csr_matrix(tuple(state.store[f"{KEY}.{name}"] for name in _ARRAYS),
+                                   shape=A.shape)
+                self._ml, self._token = _setup(A0), h["token"]
+        return self._ml.aspreconditioner(cycle="V"), time.perf_counter() - t0
+
+    @staticmethod
+    def record(state, iterations: int) -> None:
+        """Note a solve's iteration count for the next :meth:`due`."""
+        h = state.extra.get(KEY)
+        if h is None:
+            return
+        if h["solves"] == 0:
+            h["first_iterations"] = int(iterations)
+        h["solves"] += 1
+        h["last_iterations"] = int(iterations)
+        h["excess"] += int(iterations) - h["first_iterations"]

@@ -6,9 +6,11 @@ are ``j[start[i]:start[i+1]]`` (sorted by index, ``i`` itself excluded) with wei
 count ``count[i]``. This is gather form: every kernel that reads it loops over ``i`` and writes row
 ``i`` only, so ``prange`` over ``i`` is free of races.
 
-Capacity is explicit (JAX-MD's ``did_buffer_overflow`` idea): the list holds arrays of a fixed
-capacity, a first pass counts the pairs, and when they exceed the capacity the arrays are regrown
-(by 25 % headroom) before the fill pass. Nothing is ever truncated.
+Capacity is explicit (JAX-MD's ``did_buffer_overflow`` idea): one pass writes each particle's
+neighbours into a scratch row of a fixed width and counts them, also past the width; if a row
+overflowed, the width is raised (25 % over the widest row) and the pass repeated, so nothing is
+ever truncated. The rows are then packed into the CSR arrays, themselves regrown with 25 %
+headroom. (One pass instead of the former count-then-fill pair computes each distance once.)
 
 The engine keeps the particle arrays sorted by cell (``cell_sort_permutation``), which makes the
 neighbours of a particle lie close in memory and the rows come out nearly sorted.
@@ -57,86 +59,62 @@ def _counting_sort(cid, ntotal):
 
 
 @njit(cache=True, inline="always")
-def _stencil_cell(cidx, s, ncell, dim):
-    """Cell id of stencil entry ``s`` (0 .. 3^d-1) around cell coordinates ``cidx``; -1 if outside.
-
-    The first axis is the most significant digit, so the stencil visits cells in increasing id.
-    """
-    c = 0
-    div = 1
-    for _ in range(dim - 1):
-        div *= 3
-    rem = s
-    for ax in range(dim):
-        off = rem // div - 1
-        rem = rem % div
-        div = max(div // 3, 1)
-        k = cidx[ax] + off
-        if k < 0 or k >= ncell[ax]:
-            return -1
-        c = c * ncell[ax] + k
-    return c
+def _clamp_cell(xi, origin, inv_h, ncell):
+    k = int((xi - origin) * inv_h)
+    return min(max(k, 0), ncell - 1)
 
 
 @njit(cache=True, parallel=True)
-def _count_pairs(x, origin, inv_h, ncell, order, cell_start, re2, count):
+def _gather_pairs(x, origin, inv_h, ncell, order, cell_start, re2, kmax, row_j, row_w, count):
+    """One pass over the 3^d cells around each particle: its neighbours within ``re``, sorted
+    by index, into its own slot ``[i kmax, (i+1) kmax)`` of the scratch rows, and their number
+    into ``count[i]`` (counted past ``kmax`` too, so that an overflow is measured, not lost).
+
+    Cell ids are row-major with the first axis most significant, as in :func:`_cell_ids`.
+    """
     n, dim = x.shape
-    nst = 3**dim
+    nx, ny = ncell[0], ncell[1]
+    nz = ncell[2] if dim == 3 else 1
     for i in prange(n):
-        cidx = np.empty(dim, dtype=np.int64)
-        for ax in range(dim):
-            k = int((x[i, ax] - origin[ax]) * inv_h)
-            cidx[ax] = min(max(k, 0), ncell[ax] - 1)
+        ix = _clamp_cell(x[i, 0], origin[0], inv_h, nx)
+        iy = _clamp_cell(x[i, 1], origin[1], inv_h, ny)
+        iz = _clamp_cell(x[i, 2], origin[2], inv_h, nz) if dim == 3 else 0
+        base = i * kmax
         m = 0
-        for s in range(nst):
-            c = _stencil_cell(cidx, s, ncell, dim)
-            if c < 0:
-                continue
-            for q in range(cell_start[c], cell_start[c + 1]):
-                j = order[q]
-                if j == i:
-                    continue
-                r2 = 0.0
-                for ax in range(dim):
-                    d = x[j, ax] - x[i, ax]
-                    r2 += d * d
-                if r2 < re2:
-                    m += 1
+        for a in range(max(ix - 1, 0), min(ix + 2, nx)):
+            for b in range(max(iy - 1, 0), min(iy + 2, ny)):
+                for c in range(max(iz - 1, 0), min(iz + 2, nz)):
+                    cell = (a * ny + b) * nz + c
+                    for q in range(cell_start[cell], cell_start[cell + 1]):
+                        j = order[q]
+                        if j == i:
+                            continue
+                        r2 = 0.0
+                        for ax in range(dim):
+                            d = x[j, ax] - x[i, ax]
+                            r2 += d * d
+                        if r2 < re2:
+                            if m < kmax:
+                                # insertion into the sorted row (rows are short, nearly sorted)
+                                p = m
+                                while p > 0 and row_j[base + p - 1] > j:
+                                    row_j[base + p] = row_j[base + p - 1]
+                                    row_w[base + p] = row_w[base + p - 1]
+                                    p -= 1
+                                row_j[base + p] = j
+                                row_w[base + p] = weight_r2(r2, re2)
+                            m += 1
         count[i] = m
 
 
 @njit(cache=True, parallel=True)
-def _fill_pairs(x, origin, inv_h, ncell, order, cell_start, re2, start, nbr, w):
-    n, dim = x.shape
-    nst = 3**dim
-    for i in prange(n):
-        cidx = np.empty(dim, dtype=np.int64)
-        for ax in range(dim):
-            k = int((x[i, ax] - origin[ax]) * inv_h)
-            cidx[ax] = min(max(k, 0), ncell[ax] - 1)
-        m = start[i]
-        for s in range(nst):
-            c = _stencil_cell(cidx, s, ncell, dim)
-            if c < 0:
-                continue
-            for q in range(cell_start[c], cell_start[c + 1]):
-                j = order[q]
-                if j == i:
-                    continue
-                r2 = 0.0
-                for ax in range(dim):
-                    d = x[j, ax] - x[i, ax]
-                    r2 += d * d
-                if r2 < re2:
-                    # insertion into the sorted row (rows are short and nearly sorted)
-                    p = m
-                    while p > start[i] and nbr[p - 1] > j:
-                        nbr[p] = nbr[p - 1]
-                        w[p] = w[p - 1]
-                        p -= 1
-                    nbr[p] = j
-                    w[p] = weight_r2(r2, re2)
-                    m += 1
+def _compact(start, kmax, row_j, row_w, nbr, w):
+    for i in prange(start.shape[0] - 1):
+        s = start[i]
+        base = i * kmax
+        for k in range(start[i + 1] - s):
+            nbr[s + k] = row_j[base + k]
+            w[s + k] = row_w[base + k]
 
 
 def _grid(x: np.ndarray, h: float):
@@ -176,13 +154,17 @@ class NeighborList:
         self.start = np.zeros(1, dtype=np.int64)
         self.count = np.zeros(0, dtype=np.int64)
         self.regrowths = 0
+        #: scratch rows of a fixed width, one per particle, filled in one pass and then packed
+        self.row_width = 0
+        self._row_j = np.empty(0, dtype=np.int32)
+        self._row_w = np.empty(0, dtype=np.float64)
 
     @property
     def n_pairs(self) -> int:
         return int(self.start[-1])
 
     def build(self, x: np.ndarray) -> None:
-        n = x.shape[0]
+        n, dim = x.shape
         h = self.re * (1.0 + 1e-12)
         lo, ncell = _grid(x, h)
         inv_h = 1.0 / h
@@ -191,7 +173,19 @@ class NeighborList:
         if self.count.shape[0] != n:
             self.count = np.empty(n, dtype=np.int64)
             self.start = np.zeros(n + 1, dtype=np.int64)
-        _count_pairs(x, lo, inv_h, ncell, order, cell_start, self.re2, self.count)
+        if self.row_width == 0:
+            self.row_width = 24 if dim == 2 else 72  # about twice the lattice's neighbours
+        while True:
+            if self._row_j.shape[0] < n * self.row_width:
+                self._row_j = np.empty(n * self.row_width, dtype=np.int32)
+                self._row_w = np.empty(n * self.row_width, dtype=np.float64)
+            _gather_pairs(x, lo, inv_h, ncell, order, cell_start, self.re2, self.row_width,
+                          self._row_j, self._row_w, self.count)
+            widest = int(self.count.max()) if n else 0
+            if widest <= self.row_width:
+                break
+            self.row_width = int(widest * 1.25) + 4  # overflow measured: widen, search again
+            self.regrowths += 1
         np.cumsum(self.count, out=self.start[1:])
         total = int(self.start[-1])
         if total > self.capacity:
@@ -199,4 +193,4 @@ class NeighborList:
             self.j = np.empty(self.capacity, dtype=np.int32)
             self.w = np.empty(self.capacity, dtype=np.float64)
             self.regrowths += 1
-        _fill_pairs(x, lo, inv_h, ncell, order, cell_start, self.re2, self.start, self.j, self.w)
+        _compact(self.start, self.row_width, self._row_j, self._row_w, self.j, self.w)

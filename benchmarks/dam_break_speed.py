@@ -1,16 +1,19 @@
 """Dam-break throughput: particle-steps per second and time per stage at two resolutions.
 
     python benchmarks/dam_break_speed.py [--steps 200] [--repeats 2] [--set NAME=VALUE ...]
-        [--compare NAME=VALUE ...] [--note TEXT] [--json benchmarks/results/dam_break_speed.json]
+        [--compare NAME=VALUE ...] [--compare-env NAME=VALUE ...] [--note TEXT] [--json benchmarks/results/dam_break_speed.json]
 
 Counts all particles (walls and dummies included), excludes compilation (a warm-up step on a copy
 of the state is run first), and reports the Courant number and PPE tolerance used. Prints a table
 and appends to the JSON history (one entry per invocation, with its date, commit and note).
 
 ``--compare NAME=VALUE`` also runs each case with that scenario parameter (e.g. ``ppe_reuse=1``,
-the multigrid hierarchy rebuilt every step), interleaved with the default over ``--repeats``
-rounds, and reports the ratio of the best times: a before/after measured in one run on one
-machine. Timings are for comparison within one run, never test thresholds.
+the multigrid hierarchy rebuilt every step), and ``--compare-env NAME=VALUE`` with that
+environment variable (e.g. ``OMP_WAIT_POLICY=active``), interleaved with the default over
+``--repeats`` rounds, and reports the ratio of the best times: a before/after measured in one
+run on one machine. Every measurement runs in its own process (an environment variable such as
+the OpenMP wait policy is read once, at start). Timings are for comparison within one run,
+never test thresholds.
 """
 from __future__ import annotations
 
@@ -22,14 +25,16 @@ import subprocess
 import time
 from pathlib import Path
 
-import numba
-
-from multiphase_mps.run import prepare
+import sys
 
 CASES = {"~4k water (default l0 = 0.15/46)": 46, "~20k water (l0 = 0.15/100)": 100}
 
 
 def measure(cells: int, steps: int, sets: dict[str, str]) -> dict:
+    import numba
+
+    from multiphase_mps.run import prepare
+
     _, params, sim = prepare("dam_break", {"l0": str(0.15 / cells), "end_time": "10", **sets})
     compile_s = sim.warmup()
     # time the collapse, not the resting column: take the steps from t = 0 on
@@ -45,7 +50,15 @@ def measure(cells: int, steps: int, sets: dict[str, str]) -> dict:
             "courant": params.courant, "ppe_rtol": params.ppe_rtol, "settings": sets,
             "ppe_iterations_mean": sim.ppe_iterations / steps,
             "ppe_hierarchies": sim.hierarchy.builds if sim.hierarchy is not None else steps,
+            "numba_threads": numba.get_num_threads(), "threading_layer": numba.threading_layer(),
             "stages_ms_per_step": {k: 1e3 * v / steps for k, v in sim.timers.seconds.items()}}
+
+
+def measure_in_process(cells: int, steps: int, sets: dict[str, str], env: dict[str, str]) -> dict:
+    """:func:`measure` in a fresh interpreter with ``env`` added to the environment."""
+    out = subprocess.run([sys.executable, __file__, "--_measure", json.dumps([cells, steps, sets])],
+                         env={**os.environ, **env}, capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 def _sets(items):
@@ -68,29 +81,38 @@ def main() -> None:
                     help="scenario parameter of every run")
     ap.add_argument("--compare", action="append", default=[], metavar="NAME=VALUE",
                     help="also run each case with this setting (the 'before' of a change)")
+    ap.add_argument("--compare-env", action="append", default=[], metavar="NAME=VALUE",
+                    help="also run each case with this environment variable")
+    ap.add_argument("--_measure", help=argparse.SUPPRESS)
     ap.add_argument("--note", default="", help="what this measurement is about (kept in the history)")
     ap.add_argument("--json", default=str(Path(__file__).parent / "results" / "dam_break_speed.json"))
     a = ap.parse_args()
+    if a._measure:
+        cells, steps, sets = json.loads(a._measure)
+        print(json.dumps(measure(cells, steps, sets)))
+        return
     base = _sets(a.set)
-    variants = {"default": base}
-    if a.compare:
-        variants["compare: " + ",".join(a.compare)] = {**base, **_sets(a.compare)}
+    variants = {"default": (base, {})}
+    if a.compare or a.compare_env:
+        variants["compare: " + ",".join(a.compare + a.compare_env)] = \
+            ({**base, **_sets(a.compare)}, _sets(a.compare_env))
     best: dict[tuple[str, str], dict] = {}
     for _ in range(a.repeats):
         for name, cells in CASES.items():
-            for vname, sets in variants.items():
-                r = measure(cells, a.steps, sets)
+            for vname, (sets, env) in variants.items():
+                r = measure_in_process(cells, a.steps, sets, env)
+                r["environment"] = env
                 key = (name, vname)
                 if key not in best or r["wall_time_s"] < best[key]["wall_time_s"]:
                     best[key] = r
-    print(f"{'case':<34}{'variant':<24}{'particles':>10}{'ms/step':>10}{'p-steps/s':>12}{'C':>6}"
+    print(f"{'case':<34}{'variant':<36}{'particles':>10}{'ms/step':>10}{'p-steps/s':>12}{'C':>6}"
           f"{'rtol':>8}{'PPE it':>8}{'AMG':>6}")
     for (name, vname), r in best.items():
-        print(f"{name:<34}{vname:<24}{r['particles']:>10}{r['ms_per_step']:>10.2f}"
+        print(f"{name:<34}{vname:<36}{r['particles']:>10}{r['ms_per_step']:>10.2f}"
               f"{r['particle_steps_per_s']:>12.4g}{r['courant']:>6.2f}{r['ppe_rtol']:>8.0e}"
               f"{r['ppe_iterations_mean']:>8.2f}{r['ppe_hierarchies']:>6}")
     ratios = {}
-    if a.compare:
+    if len(variants) > 1:
         cmp_name = list(variants)[1]
         for name in CASES:
             ratios[name] = best[(name, cmp_name)]["wall_time_s"] / best[(name, "default")]["wall_time_s"]
@@ -106,7 +128,7 @@ def main() -> None:
         old = json.loads(out.read_text())
         history = old if isinstance(old, list) else [old]  # the first file held one entry
     history.append({"machine": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
-                    "numba_threads": numba.get_num_threads(), "date": time.strftime("%Y-%m-%d %H:%M"),
+                    "date": time.strftime("%Y-%m-%d %H:%M"),
                     "commit": _commit(), "note": a.note, "steps": a.steps, "repeats": a.repeats,
                     "time_ratio_compare_over_default": ratios,
                     "cases": {f"{n} [{v}]": r for (n, v), r in best.items()}})

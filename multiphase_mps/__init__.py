@@ -9,6 +9,12 @@ import os as _os
 # 29.8 ms per step, cargo dump at l0 = 1 cm, measured in one session). Must precede numpy's import.
 for _var in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     _os.environ.setdefault(_var, "1")
+# OpenMP workers that sleep at once after a parallel region instead of spinning: between numba's
+# regions the step runs serial code (pyamg's V-cycles, scipy, numpy), and a spinning worker took
+# the second core from it: the 23.6k-particle dam break ran 89 ms per step with spinning workers
+# against 46 ms with passive ones on 2 cores (benchmarks/dam_break_speed.py, one session).
+# Read when numba first loads libgomp, so it must precede the first parallel kernel.
+_os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 __version__ = "0.1.0"
 

@@ -19,6 +19,7 @@ import time
 import numpy as np
 from numba import njit, prange
 
+from . import health
 from . import operators as ops
 from .collision import collide
 from .config import (GAMMA_AFTER_CORRECTION, GAMMA_DEFAULT, SolverConfig, check_density_ratio,
@@ -204,12 +205,13 @@ class Simulation:
                        for k, name in enumerate(self.material_names)}
         return mat_rows, by_material
 
-    def _energies(self, st: RunState | None = None):
+    def _energies(self, st: RunState | None = None, rows: np.ndarray | None = None):
+        """Kinetic and potential energy of the material particles (``rows``, default all)."""
         a = (st or self.state).arrays
-        rows = np.flatnonzero(a["kind"] == MATERIAL)
+        if rows is None:
+            rows = np.flatnonzero(a["kind"] == MATERIAL)
         ke = _kinetic_energy(rows, a["inv_mass"], a["v"])
-        m = 1.0 / a["inv_mass"][rows]
-        pe = -float(np.sum(m * (a["x"][rows] @ self.gravity)))
+        pe = -float(np.dot(1.0 / a["inv_mass"][rows], a["x"][rows] @ self.gravity))
         return float(ke), pe
 
     def _next_dt(self, vmax: float) -> float:
@@ -394,59 +396,66 @@ class Simulation:
     # ------------------------------------------------------------------ detection
 
     def _detect(self, rows, res) -> float:
-        """Cheap checks every step; raise SimulationUnstable naming step, time, ids and limit."""
+        """Cheap checks every step; raise SimulationUnstable naming step, time, ids and limit.
+
+        One pass (:func:`~multiphase_mps.health.scan`) flags every material particle; the
+        particles of a failed check are picked out only when its flag is set."""
         st = self.state
         a = st.arrays
-        x, v, p = a["x"][rows], a["v"][rows], a["p"][rows]
-        ids = a["id"][rows]
         t_end = st.time + st.dt
-        bad = ~(np.all(np.isfinite(x), axis=1) & np.all(np.isfinite(v), axis=1) & np.isfinite(p))
-        if bad.any():
-            raise SimulationUnstable("nan", st.step + 1, t_end, ids[bad], "finite x, u and p",
-                                     f"{int(bad.sum())} particles with NaN or Inf")
-        crowded = a["n"][rows] > self.cfg.density_bound * self.lattice.n0
-        if crowded.any():
+        n_limit = self.cfg.density_bound * self.lattice.n0
+        lo, hi = (np.asarray(b, float) for b in self.scene.domain)
+        escape = np.inf if self.scene.escape_above is None else float(self.scene.escape_above)
+        solid_lo, solid_hi = health.solid_boxes(self.solids(), self.dim)
+        flags = np.empty(rows.shape[0], np.int64)
+        speed2 = np.empty(rows.shape[0], np.float64)
+        health.scan(rows, a["x"], a["v"], a["p"], a["n"], n_limit, lo, hi, escape, solid_lo,
+                    solid_hi, 0.5 * self.l0, flags, speed2)
+        raised = int(np.bitwise_or.reduce(flags)) if flags.size else 0
+
+        def failing(bit):
+            return a["id"][rows[(flags & bit) != 0]]
+
+        if raised & health.NONFINITE:
+            bad = failing(health.NONFINITE)
+            raise SimulationUnstable("nan", st.step + 1, t_end, bad, "finite x, u and p",
+                                     f"{bad.size} particles with NaN or Inf")
+        if raised & health.CROWDED:
+            bad = failing(health.CROWDED)
             raise SimulationUnstable(
-                "number_density", st.step + 1, t_end, ids[crowded],
-                f"n <= {self.cfg.density_bound:g} n0 = {self.cfg.density_bound * self.lattice.n0:.4g}",
+                "number_density", st.step + 1, t_end, bad,
+                f"n <= {self.cfg.density_bound:g} n0 = {n_limit:.4g}",
                 f"number density collapse: max n = {a['n'][rows].max() / self.lattice.n0:.3f} n0 "
-                f"on {int(crowded.sum())} particles")
-        speed2 = np.einsum("ij,ij->i", v, v)
+                f"on {bad.size} particles")
         vmax = float(np.sqrt(speed2.max())) if speed2.size else 0.0
         if vmax > self.speed_bound:
             over = speed2 > self.speed_bound ** 2
             raise SimulationUnstable(
-                "speed", st.step + 1, t_end, ids[over],
+                "speed", st.step + 1, t_end, a["id"][rows[over]],
                 f"|u| <= {self.cfg.speed_bound:g} U = {self.speed_bound:.4g} m/s",
                 f"max speed {vmax:.4g} m/s")
         if vmax * st.dt > self.cfg.courant_bound * self.l0:
             over = speed2 * st.dt ** 2 > (self.cfg.courant_bound * self.l0) ** 2
             raise SimulationUnstable(
-                "courant", st.step + 1, t_end, ids[over],
+                "courant", st.step + 1, t_end, a["id"][rows[over]],
                 f"|u| dt <= {self.cfg.courant_bound:g} l0 = {self.cfg.courant_bound * self.l0:.4g} m "
                 f"(dt = {st.dt:.4g} s)",
                 f"{int(over.sum())} particles moved up to {vmax * st.dt / self.l0:.3g} l0 in one step: "
                 "the time step is past its stability limit")
         self._check_energy(rows, st.step + 1, t_end)
-        lo, hi = self.scene.domain
-        out = np.any((x < lo) | (x > hi), axis=1)
-        escaped = np.zeros(0, np.int64)
-        if out.any() and self.scene.escape_above is not None:
-            over = out & (x[:, -1] > self.scene.escape_above)
-            escaped = rows[over]
-            out &= ~over
-        if out.any():
-            raise SimulationUnstable("domain", st.step + 1, t_end, ids[out],
+        escaped = rows[(flags & health.ESCAPING) != 0] if raised & health.ESCAPING else \
+            np.zeros(0, np.int64)
+        if raised & health.OUTSIDE:
+            bad = failing(health.OUTSIDE)
+            raise SimulationUnstable("domain", st.step + 1, t_end, bad,
                                      f"inside the domain {np.round(lo, 6).tolist()} .. "
                                      f"{np.round(hi, 6).tolist()} m",
-                                     f"{int(out.sum())} particles left the domain")
-        margin = 0.5 * self.l0
-        for s_lo, s_hi in self.solids():
-            inside = np.all((x > s_lo + margin) & (x < s_hi - margin), axis=1)
-            if inside.any():
-                raise SimulationUnstable("wall", st.step + 1, t_end, ids[inside],
-                                         "no material particle deeper than l0/2 inside a wall",
-                                         f"{int(inside.sum())} particles went through a wall")
+                                     f"{bad.size} particles left the domain")
+        if raised & health.IN_WALL:
+            bad = failing(health.IN_WALL)
+            raise SimulationUnstable("wall", st.step + 1, t_end, bad,
+                                     "no material particle deeper than l0/2 inside a wall",
+                                     f"{bad.size} particles went through a wall")
         if not res.converged:
             raise SimulationUnstable("ppe", st.step + 1, t_end, [],
                                      f"relative residual <= {10 * self.ppe.rtol:.1e} within "
@@ -482,7 +491,7 @@ class Simulation:
         scale = led.get("energy_scale", 0.0)
         if scale <= 0.0 or self._energy_supplied:
             return
-        ke, pe = self._energies()
+        ke, pe = self._energies(rows=rows)
         excess = ke + pe + led.get("escaped_energy", 0.0) - led["initial_energy"]
         bound = self.cfg.energy_bound * scale
         if excess > bound and excess > 0.0:

@@ -327,7 +327,7 @@ class Simulation:
         # --- 4. one PPE for every material, pressure correction -------------------------------
         self.ppe.gamma = self.density_gamma(dt)
         pre = None if self.hierarchy is None else \
-            (lambda A: self.hierarchy.preconditioner(A, st, rebuild))
+            (lambda A, dirichlet: self.hierarchy.preconditioner(A, dirichlet, st, rebuild))
         res = self.ppe.solve(x, v, a["n"], a["rho"], a["kind"], a["free_surface"], nl, dt, a["p"],
                              pre)
         if self.hierarchy is not None:

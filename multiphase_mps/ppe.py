@@ -199,7 +199,8 @@ class PressureSolver:
         """Solve for the pressure and write it into ``p`` (surface and dummies get 0).
 
         ``p`` on entry holds the last pressure, used as the initial guess (warm start).
-        ``preconditioner(A) -> (M, seconds)`` supplies the multigrid preconditioner (a reused
+        ``preconditioner(A, dirichlet) -> (M, seconds)`` (``dirichlet``: the unknowns that are
+        surface rows) supplies the multigrid preconditioner (a reused
         hierarchy, :class:`~multiphase_mps.ppe_reuse.HierarchyReuse`); None builds a new one.
         """
         t0 = time.perf_counter()
@@ -219,7 +220,7 @@ class PressureSolver:
                 M = pyamg.ruge_stuben_solver(A, max_coarse=50).aspreconditioner(cycle="V")
                 t_setup = time.perf_counter() - ts
             else:
-                M, t_setup = preconditioner(A)
+                M, t_setup = preconditioner(A, surface[rows])
             counter = [0]
 
             def _count(_xk):

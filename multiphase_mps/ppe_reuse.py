@@ -24,7 +24,8 @@ is smallest when the newest excess reaches it, so the hierarchy is rebuilt once
 ``e_L > (SETUP_COST + sum e_k) / L``. A calm scene (a resting column: about 0.3 extra iterations
 after 20 steps) keeps its hierarchy for up to ``max_steps``; a splashing one, whose particles
 enter and leave the free surface every step, rebuilds every few steps. It is also rebuilt when
-there is none, and when particles were added or removed.
+there is none, when particles were added or removed, and when a particle that was a surface row
+at the build is an interior one now (:meth:`HierarchyReuse.preconditioner` says why).
 
 Exact resume: the matrix the hierarchy was built from is part of the run state
 (:attr:`~multiphase_mps.state.RunState.store`), and the build step, particle count and iteration
@@ -36,6 +37,7 @@ from __future__ import annotations
 
 import time
 
+import numpy as np
 import pyamg
 import scipy.sparse as sp
 
@@ -84,11 +86,23 @@ class HierarchyReuse:
         newest = h["last_iterations"] - h["first_iterations"]
         return newest > (self.setup_cost + h["excess"]) / h["solves"]
 
-    def preconditioner(self, A, state, rebuild: bool):
-        """Return (M, seconds): the V-cycle preconditioner for ``A``, new or reused."""
+    def preconditioner(self, A, dirichlet, state, rebuild: bool):
+        """Return (M, seconds): the V-cycle preconditioner for ``A``, new or reused.
+
+        ``dirichlet`` flags the unknowns that are free-surface (``p = 0``) rows now. A particle
+        that was a surface row when the hierarchy was built and is an interior one now forces a
+        rebuild: the hierarchy holds it as an isolated point, so its coarse levels cannot correct
+        it, and CG then meets its residual bound with the pressure error gathered exactly where
+        such particles are, at the moving surface (a dam break's surge front moved by up to 16 %
+        of the front error, measured against a rebuild every step at l0 = 0.15/30).
+        """
         t0 = time.perf_counter()
         h = state.extra.get(KEY)
+        if not rebuild and h is not None and h["unknowns"] == A.shape[0]:
+            was_surface = state.store.get(f"{KEY}.surface")
+            rebuild = was_surface is None or bool(np.any(was_surface & ~dirichlet))
         if rebuild or h is None or h["unknowns"] != A.shape[0]:
+            state.store[f"{KEY}.surface"] = dirichlet.copy()
             token = h["token"] + 1 if h is not None else 1
             for name in _ARRAYS:
                 state.store[f"{KEY}.{name}"] = getattr(A, name).copy()

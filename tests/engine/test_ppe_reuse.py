@@ -69,3 +69,23 @@ def test_a_resumed_run_rebuilds_the_same_hierarchy(tmp_path):
     assert other.state.extra[KEY]["token"] == sim.state.extra[KEY]["token"] >= built
     for k in ("x", "v", "p"):
         assert np.array_equal(sim.state.arrays[k], other.state.arrays[k]), k
+
+
+def test_a_surface_particle_turned_interior_forces_a_rebuild():
+    from pyamg.gallery import poisson
+
+    A = poisson((10, 10), format="csr")
+    st = _state(n=100)
+    h = HierarchyReuse(max_steps=50)
+    was = np.zeros(100, bool)
+    was[:10] = True  # the top row: free surface at the build
+    h.preconditioner(A, was, st, rebuild=True)
+    assert h.builds == 1
+    now = was.copy()
+    now[50] = True  # an interior particle reaches the surface: the hierarchy still serves
+    h.preconditioner(A, now, st, rebuild=False)
+    assert h.builds == 1
+    now[3] = False  # a surface particle is submerged: its row was isolated in the hierarchy
+    h.preconditioner(A, now, st, rebuild=False)
+    assert h.builds == 2
+    assert np.array_equal(st.store[f"{KEY}.surface"], now)

@@ -80,13 +80,17 @@ def equivalent_radius(count: int, l0: float, dim: int) -> float:
 
 
 class InsidePressure:
-    """Probe: mean pressure of the particles within ``R - 3 l0`` of the centre, after ``start``."""
+    """Probe: mean pressure of the particles within ``R - 3 l0`` of the centre, after ``start``;
+    also the time-mean of the outline spread after ``start`` (a drop's outline oscillates, so its
+    spread at one instant depends on the phase it ends at: 0.037 to 0.093 R for the same round
+    drop in runs that differ only by round-off)."""
 
     def __init__(self, start: float, radius: float, l0: float):
         self.start, self.radius, self.l0 = start, radius, l0
         self.sum = 0.0
         self.samples = 0
         self.max_speed = 0.0
+        self.spread_sum = 0.0
 
     def __call__(self, sim) -> float:
         a = sim.state.arrays
@@ -99,6 +103,7 @@ class InsidePressure:
             self.sum += mean_p
             self.samples += 1
             self.max_speed = max(self.max_speed, float(np.sqrt(np.max(np.einsum("ij,ij->i", v, v)))))
+            self.spread_sum += outline_spread(x) / self.radius
         return mean_p
 
 
@@ -181,6 +186,7 @@ def postprocess(result) -> dict:
             "laplace_pressure": laplace, "inside_pressure": p_in, "pressure_samples": probe.samples,
             "pressure_relative_error": (p_in - laplace) / laplace,
             "outline_spread": outline_spread(x) / R,
+            "outline_spread_mean": probe.spread_sum / probe.samples if probe.samples else float("nan"),
             "outline_spread_initial": info["initial_spread"],
             "pieces": pieces(x, p.l0), "max_speed_after_settling": probe.max_speed,
             "capillary_velocity": info["u_cap"]}

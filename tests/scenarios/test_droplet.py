@@ -1,10 +1,11 @@
 """Surface tension (multiphase issue): the fluid plugin's inter-particle potential on drops.
 
 Default lane, 2D, l0 = 1 mm, no gravity, 1 s, the paper's sigma = 0.023 N/m (``water_st``).
-Measured when written: a square drop (outline spread 0.117 R) ends at 0.057 R, one piece; round
-drops of R = 15 and 25 l0 keep 0.037 and 0.047 R. Inside pressure 57.3 and 56.8 Pa against the
-Laplace 1.52 and 0.92 Pa: the potential holds the fluid with a cohesive pressure of about 56 Pa
-that does not depend on R, and the R-dependence, 0.52 Pa, is 14 % below sigma (1/R1 - 1/R2).
+Measured: a square drop (outline spread 0.117 R) keeps a mean spread of 0.042 to 0.056 R after
+settling, one piece; round drops of R = 15 and 25 l0 end at 0.04 to 0.09 R. Inside pressure
+57.0 to 57.4 Pa at both radii against the Laplace 1.52 and 0.92 Pa: the potential holds the
+fluid with a cohesive pressure of about 57 Pa that does not depend on R, and the R-dependence
+(0.61 Pa) is within the run-to-run spread of about 0.3 Pa per drop (see the xfail below).
 """
 import pytest
 
@@ -21,7 +22,10 @@ def run(**sets):
 def test_square_drop_rounds_without_breaking_up():
     m = run(shape="square", radius=0.015)
     assert m["outline_spread_initial"] > 0.1          # a square: 0.117 R
-    assert m["outline_spread"] < 0.6 * m["outline_spread_initial"]
+    # the time-mean after settling: the outline oscillates, and its spread at the last instant
+    # is 0.042 to 0.072 R over runs that differ only by the PPE tolerance (1e-7 to 1e-10), the
+    # mean 0.042 to 0.056 R
+    assert m["outline_spread_mean"] < 0.6 * m["outline_spread_initial"]
     assert m["pieces"] == 1
 
 
@@ -35,10 +39,14 @@ def test_round_drop_inside_pressure_is_laplace():
         assert abs(m["pressure_relative_error"]) <= 0.10
 
 
+@pytest.mark.xfail(strict=True, reason="multiphase issue note: the R-dependence of the inside "
+                   "pressure is not resolved above the run-to-run spread: R = 15 and 25 l0 differ by "
+                   "-0.14 to +0.52 Pa over runs that differ only by round-off or the PPE tolerance, "
+                   "against sigma (1/R1 - 1/R2) = 0.61 Pa; each drop's mean varies by about 0.3 Pa")
 def test_laplace_law_holds_for_the_radius_dependent_part():
     """p_in(R1) - p_in(R2) = sigma (1/R1 - 1/R2) within 20 %: the part of the pressure that the
-    surface tension makes (the cohesive offset cancels). 20 %: the measured 14 % plus the spread
-    seen between runs of 0.8 and 1 s (0.60 against 0.52 Pa)."""
+    surface tension makes (the cohesive offset cancels). It passed once at 0.52 Pa (14 % low), in
+    a realization that a round-off change did not repeat (-0.14 Pa)."""
     small, large = run(radius=0.015), run(radius=0.025)
     expected = small["laplace_pressure"] - large["laplace_pressure"]
     measured = small["inside_pressure"] - large["inside_pressure"]

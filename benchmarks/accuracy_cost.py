@@ -3,6 +3,8 @@ choose a resolution.
 
     python benchmarks/accuracy_cost.py [--cases hydrostatic,dam_break,droplet,cargo_dump]
                                        [--out benchmarks/results/accuracy_cost] [--jobs 1]
+    python benchmarks/accuracy_cost.py --vary courant=0.1,0.2,0.3,0.5,0.7,1.0 [--level 2] ...
+    python benchmarks/accuracy_cost.py --vary ppe_rtol=1e-10,1e-8,1e-6,1e-4 [--level 2] ...
 
 Each run is ``multiphase_mps.run.simulate`` (the ``mps run`` path) at the default Courant number
 and PPE tolerance; its wall time excludes compilation (a warm-up step on a copy is run first).
@@ -15,6 +17,13 @@ Errors:
   "Validation"), and against the finest run's front (self-convergence);
 - ``droplet``: the relative error of the time-averaged inside pressure against sigma / R;
 - ``cargo_dump`` (grains, mu 0.2): the mean angle of repose against the finest run's.
+
+``--vary NAME=V1,V2,...`` runs each case at one resolution (``--level``, an index into its
+levels) for each value of a solver setting instead, the first value the reference, and reports
+each error against the reference value's and the largest value whose error stays within 10 %
+of it (for the dam break also the front's RMS difference from the reference run's); it writes
+``OUT/vary_NAME.json`` and ``OUT/vary_NAME.png``. This is how the default Courant number and PPE
+tolerance are chosen from the errors rather than by habit.
 
 The observed order p of self-convergence is the slope of log(error against the finest run)
 over log(l0) for the coarser levels (errors against experiments plateau at the model's own limit
@@ -47,18 +56,18 @@ CASES = {
 }
 
 
-def one_run(case: str, l0: float, fixed: dict) -> dict:
+def one_run(case: str, l0: float, fixed: dict, extra: dict | None = None) -> dict:
     os.environ.setdefault("NUMBA_NUM_THREADS", "1")
     from multiphase_mps.run import simulate
 
-    sets = {**fixed, "l0": f"{l0:.8g}"}
+    sets = {**fixed, "l0": f"{l0:.8g}", **(extra or {})}
     res = simulate(case, sets, None, progress=False, log=lambda *a, **k: None)
     s = res.summary
     row = {"case": case, "l0": l0, "status": res.status, "wall_time_s": res.wall_time,
            "compile_time_s": res.compile_time, "steps": s["steps"], "particles": s["particles"]["total"],
            "particle_steps_per_s": s["performance"]["particle_steps_per_s"],
            "courant": s["solver"]["courant"], "ppe_rtol": s["solver"]["ppe_rtol"],
-           "ppe_iterations_mean": s["performance"]["ppe_iterations_mean"]}
+           "ppe_iterations_mean": s["performance"]["ppe_iterations_mean"], "settings": extra or {}}
     m = res.metrics
     if case == "hydrostatic":
         row["error"] = m["pressure"]["rms_relative"]
@@ -117,15 +126,88 @@ def plot(results: dict, path: Path) -> None:
     plt.close(fig)
 
 
+def vary(cases: list[str], name: str, values: list[str], level: int, jobs: int, out: Path) -> int:
+    """The ``--vary`` study (module docstring)."""
+    jobs_list = [(c, CASES[c][0][min(level, len(CASES[c][0]) - 1)], CASES[c][1], {name: v})
+                 for c in cases for v in values]
+    if jobs > 1:
+        os.environ["NUMBA_NUM_THREADS"] = "1"
+    with ProcessPoolExecutor(jobs) as pool:
+        rows = list(pool.map(one_run, *zip(*jobs_list)))
+    results = {c: [r for r in rows if r["case"] == c] for c in cases}
+    print(f"{'case':<12} {name:>10} {'steps':>6} {'wall s':>8} {'error':>9} {'/ ref':>7} "
+          f"{'vs ref run':>10}  status")
+    summary = {}
+    for case, rs in results.items():
+        ref = rs[0]
+        for r in rs:
+            ok = r["status"] == "completed" and r.get("error") is not None
+            r["error_over_reference"] = r["error"] / ref["error"] if ok and ref.get("error") else None
+            r["difference_from_reference_run"] = front_difference(r, ref) \
+                if case == "dam_break" and ok else None
+            e, q, d = r.get("error"), r["error_over_reference"], r["difference_from_reference_run"]
+            print(f"{case:<12} {r['settings'][name]:>10} {r['steps']:6d} {r['wall_time_s']:8.1f} "
+                  f"{'' if e is None else f'{e:9.4f}':>9} {'' if q is None else f'{q:7.3f}':>7} "
+                  f"{'' if d is None else f'{d:10.4f}':>10}  {r['status']}")
+        within = [r["settings"][name] for r in rs
+                  if r["error_over_reference"] is not None and r["error_over_reference"] <= 1.10]
+        # the largest value such that it and every value between it and the reference qualify
+        largest = None
+        for r in rs:
+            if r["settings"][name] not in within:
+                break
+            largest = r["settings"][name]
+        summary[case] = {"reference": ref["settings"][name], "largest_within_10_percent": largest}
+        print(f"{case}: largest {name} with the error within 10 % of {name} = "
+              f"{ref['settings'][name]}'s: {largest}")
+    for rs in results.values():
+        for r in rs:
+            r.pop("front_T", None), r.pop("front_Z", None)
+    from multiphase_mps.output import json_safe
+
+    report = {"machine": {"platform": platform.platform(), "cpus": os.cpu_count()},
+              "date": time.strftime("%Y-%m-%d %H:%M:%S"), "jobs": jobs, "vary": name,
+              "values": values, "level": level, "summary": summary, "results": results}
+    (out / f"vary_{name}.json").write_text(json.dumps(json_safe(report), indent=1, allow_nan=False))
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    for case, rs in results.items():
+        pts = [(float(r["settings"][name]), r["error_over_reference"]) for r in rs
+               if r["error_over_reference"] is not None]
+        if pts:
+            ax.plot(*zip(*pts), "o-", label=case)
+    ax.axhline(1.1, color="k", lw=0.8, ls="--", label="10 % above the reference")
+    ax.set_xscale("log")
+    ax.set_xlabel(name)
+    ax.set_ylabel("error / error at the reference value")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / f"vary_{name}.png", dpi=130)
+    plt.close(fig)
+    print(f"wrote {out / f'vary_{name}.json'} and {out / f'vary_{name}.png'}")
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", default=",".join(CASES))
     ap.add_argument("--out", default="benchmarks/results/accuracy_cost")
     ap.add_argument("--jobs", type=int, default=1, help="runs at a time (1: timings undisturbed)")
+    ap.add_argument("--vary", metavar="NAME=V1,V2,...",
+                    help="one resolution, several values of a solver setting (the first the reference)")
+    ap.add_argument("--level", type=int, default=2, help="with --vary: index of the resolution")
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     cases = [c for c in args.cases.split(",") if c]
+    if args.vary:
+        name, values = args.vary.split("=", 1)
+        return vary(cases, name, values.split(","), args.level, args.jobs, out)
     t0 = time.perf_counter()
     jobs = [(c, l0, CASES[c][1]) for c in cases for l0 in CASES[c][0]]
     if args.jobs > 1:

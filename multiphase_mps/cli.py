@@ -1,5 +1,6 @@
 """The ``mps`` command line: ``mps run SCENARIO [...]``, ``mps run --resume DIR``, ``mps list``,
-``mps sweep SCENARIO --grid NAME=V1,V2 [...]`` and ``mps animate DIR``.
+``mps sweep SCENARIO --grid NAME=V1,V2 [...]``, ``mps paper [--quick] [--out DIR]`` and
+``mps animate DIR``.
 
 Bad input is one line on stderr naming the field and the allowed range, exit code 2, no
 traceback, nothing written. A run stopped by the blow-up detection exits 3; Ctrl-C exits 130.
@@ -115,6 +116,16 @@ def _cmd_run(args, argv) -> int:
     return res.exit_code
 
 
+def _workers(text: str | None) -> int | None:
+    """``--workers N`` of ``mps sweep`` and ``mps paper`` (None: one per core)."""
+    if text is None:
+        return None
+    try:
+        return int(text)
+    except ValueError:
+        raise InputError("--workers", f"cannot read {text!r}; allowed: an integer >= 1") from None
+
+
 def _cmd_sweep(args) -> int:
     """``mps sweep``: every combination of the grids, one run each, on Dask (:mod:`.sweep`).
 
@@ -122,19 +133,37 @@ def _cmd_sweep(args) -> int:
     input (nothing run), 130 on Ctrl-C."""
     from .sweep import parse_grid, run_sweep, sweep_exit_code
 
-    workers = None
-    if args.workers is not None:
-        try:
-            workers = int(args.workers)
-        except ValueError:
-            raise InputError("--workers", f"cannot read {args.workers!r}; allowed: an integer >= 1") from None
     rows = run_sweep(args.scenario, parse_grid(args.grid), _parse_sets(args.set), out=args.out,
-                     workers=workers, scheduler=args.scheduler, progress=not args.quiet,
+                     workers=_workers(args.workers), scheduler=args.scheduler, progress=not args.quiet,
                      log=(lambda *a, **k: None) if args.quiet else print)
     for row in rows:
         if row["status"] != "completed":
             print(f"{row['run']}: {row['status']}: {row['error']}", file=sys.stderr)
     return sweep_exit_code(rows)
+
+
+def _cmd_paper(args) -> int:
+    """``mps paper``: every run of the paper's studies through ``mps sweep``, figures and
+    ``report.md`` (:mod:`.paper`). Exit code 0 when every run completed and every figure was
+    drawn, 1 otherwise (the report says which), 2 for bad input, 130 on Ctrl-C."""
+    from .paper import build_paper, default_out, plan
+
+    preset = "quick" if args.quick else "paper"
+    if args.dry_run:
+        for item in plan(preset):
+            counts = ", ".join(f"{k} {v:,}" for k, v in item["particles"].items())
+            print(f"{item['scenario']}/{item['run']}: l0 = {item['l0']:.4g} m, end {item['end_time']:g} s; "
+                  f"{counts}\n    {item['command']}")
+        return 0
+    log = (lambda *a, **k: None) if args.quiet else print
+    res = build_paper(args.out or default_out(preset), preset, workers=_workers(args.workers),
+                      scheduler=args.scheduler, progress=not args.quiet, log=log)
+    for name in res.failed:
+        print(f"run not completed: {name} (see {res.report})", file=sys.stderr)
+    if res.missing_figures:
+        print(f"{len(res.missing_figures)} figures not drawn (see {res.report})", file=sys.stderr)
+    print(f"report: {res.report}")
+    return res.exit_code
 
 
 def _cmd_animate(args) -> int:
@@ -145,6 +174,14 @@ def _cmd_animate(args) -> int:
     ok, msg = animate_in_subprocess(Path(args.dir), args.by, out, fps)
     print(msg if ok else f"error: {msg}", file=sys.stdout if ok else sys.stderr)
     return 0 if ok else 1
+
+
+def _cluster_args(parser) -> None:
+    """``--workers`` and ``--scheduler`` of ``mps sweep`` and ``mps paper``."""
+    parser.add_argument("--workers", default=None,
+                        help="worker processes of the local cluster (default: one per core)")
+    parser.add_argument("--scheduler", metavar="ADDRESS",
+                        help="use the Dask scheduler at ADDRESS (tcp://host:8786) instead of a local cluster")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -174,11 +211,19 @@ def main(argv: list[str] | None = None) -> int:
                     help="a parameter common to every run (repeatable)")
     sw.add_argument("--out", help="sweep folder (default: runs/sweep_SCENARIO); re-running into it "
                                   "skips the completed runs")
-    sw.add_argument("--workers", default=None,
-                    help="worker processes of the local cluster (default: one per core)")
-    sw.add_argument("--scheduler", metavar="ADDRESS",
-                    help="use the Dask scheduler at ADDRESS (tcp://host:8786) instead of a local cluster")
+    _cluster_args(sw)
     sw.add_argument("--quiet", action="store_true", help="no progress bar")
+    pa = sub.add_parser("paper", help="regenerate the paper's results (through mps sweep) into a "
+                                      "Markdown report beside the paper's numbers")
+    pa.add_argument("--quick", action="store_true",
+                    help="coarse resolution (l0 = 1 cm) and short runs, under 15 minutes on 2 cores; "
+                         "not the paper's resolution (default: the paper's particle counts and times)")
+    pa.add_argument("--out", help="report folder (default: runs/paper, with --quick runs/paper_quick); "
+                                  "re-running into it reuses the finished runs")
+    _cluster_args(pa)
+    pa.add_argument("--dry-run", action="store_true",
+                    help="list every run with its resolved l0, end time and particle counts; run nothing")
+    pa.add_argument("--quiet", action="store_true", help="no progress bars")
     an = sub.add_parser("animate", help="a GIF or MP4 of a run's frames (pyvista, off-screen)")
     an.add_argument("dir", metavar="DIR", help="a run folder (with frames.pvd)")
     an.add_argument("--by", default="material", help="colour by material, pressure or speed")
@@ -192,6 +237,8 @@ def main(argv: list[str] | None = None) -> int:
             return _cmd_list(args)
         if args.command == "sweep":
             return _cmd_sweep(args)
+        if args.command == "paper":
+            return _cmd_paper(args)
         if args.command == "animate":
             return _cmd_animate(args)
         return _cmd_run(args, argv)

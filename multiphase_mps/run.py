@@ -261,12 +261,13 @@ def _execute(mod, scenario, params, sim, out, writer, base, prog: Progress, fres
         sim.timers.add("output", last_checkpoint[0] - t0)
 
     def frame():
-        if writer is None:
-            return
-        t0 = time.perf_counter()
-        writer.write(sim.state.arrays, sim.state.time, sim.state.next_frame)
+        # the frame counter advances without output too: the steps land on the frame times
+        # (landing_step) either way, so a run without a folder is the same run as one with
+        if writer is not None:
+            t0 = time.perf_counter()
+            writer.write(sim.state.arrays, sim.state.time, sim.state.next_frame)
+            sim.timers.add("output", time.perf_counter() - t0)
         sim.state.next_frame += 1
-        sim.timers.add("output", time.perf_counter() - t0)
 
     def due_frame() -> bool:
         return sim.state.time >= sim.state.next_frame * frame_dt - 1e-9 * frame_dt

@@ -126,6 +126,19 @@ def test_same_input_same_output():
     assert a.sim.state.step == b.sim.state.step > 0
 
 
+def test_a_run_without_output_is_the_same_run(tmp_path):
+    """Without an output folder the steps land on the frame times all the same: same steps,
+    same end time (not one step past it), same particles."""
+    quiet = dict(progress=False, log=lambda *a, **k: None)
+    sets = {"l0": "0.02", "end_time": "0.13", "frame_dt": "0.05", "settle_time": "0.05"}
+    a = simulate("hydrostatic", sets, None, **quiet)
+    b = simulate("hydrostatic", sets, tmp_path / "run", **quiet)
+    assert a.sim.state.time == b.sim.state.time == pytest.approx(0.13, abs=1e-12)
+    assert a.sim.state.step == b.sim.state.step
+    for k in ("x", "v", "p"):
+        assert np.array_equal(a.sim.state.arrays[k], b.sim.state.arrays[k]), k
+
+
 def test_resume_refuses_what_it_cannot_continue(tmp_path, uninterrupted):
     with pytest.raises(InputError, match="summary.json"):
         resume(tmp_path)

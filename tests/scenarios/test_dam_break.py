@@ -1,15 +1,19 @@
 """Dam break (foundation issue): surge front against the original MPS curve and Martin & Moyce.
 
-Bounds (RMS of Z over T <= 2.8). Recorded convergence run of this code (2D, C = 0.2, PPE rtol 1e-8):
+Bounds (RMS of Z over T <= 2.8): the issue's own, 0.10 against Koshizuka-Oka and 0.30 against
+Martin-Moyce, at the default resolution, in the default lane (about 15 s on 2 cores since the
+PPE hierarchy reuse). Measured (2D, C = 0.2), over runs that differ only by the PPE tolerance
+(1e-10 to 1e-6) or by round-off, which shows how much of a figure is the realization:
 
 | l0 | particles | vs Koshizuka-Oka MPS | vs Martin-Moyce |
 |---|---|---|---|
 | 0.15/20 | 800 | 0.135 | 0.185 |
-| 0.15/30 | 1,800 | 0.093 | 0.190 |
-| 0.15/46 (default) | 4,232 | 0.062 | 0.222 |
+| 0.15/30 | 1,800 | 0.068 to 0.111 | 0.182 to 0.196 |
+| 0.15/46 (default) | 4,232 | 0.062 to 0.075 | 0.210 to 0.223 |
 
-The default lane runs l0 = 0.15/30 against the issue's own bounds (0.10, 0.30); the slow lane runs
-the default resolution against them too.
+The front (the farthest particle) is an extreme statistic: at 0.15/30 one splashing particle
+moves it enough that no bound between the spread and the issue's 0.10 can be defended, so the
+coarse level is not a test.
 """
 import numpy as np
 import pytest
@@ -34,10 +38,5 @@ def check(m):
     assert abs(Z[0] - 1.0) < 0.03  # the front starts at the column face
 
 
-def test_dam_break_front_coarse():
-    check(front_errors(30))
-
-
-@pytest.mark.slow
 def test_dam_break_front_default_resolution():
     check(front_errors(46))

@@ -69,6 +69,10 @@ def one_run(case: str, l0: float, fixed: dict, extra: dict | None = None) -> dic
            "courant": s["solver"]["courant"], "ppe_rtol": s["solver"]["ppe_rtol"],
            "ppe_iterations_mean": s["performance"]["ppe_iterations_mean"], "settings": extra or {}}
     m = res.metrics
+    if res.status != "completed":  # e.g. stopped by the blow-up detection: no error to report
+        row["error"] = None
+        row["diagnostic"] = res.diagnostic
+        return row
     if case == "hydrostatic":
         row["error"] = m["pressure"]["rms_relative"]
     elif case == "dam_break":
@@ -85,8 +89,13 @@ def one_run(case: str, l0: float, fixed: dict, extra: dict | None = None) -> dic
 
 def self_convergence(rows: list[dict], key) -> None:
     """Error of each coarser run against the finest (``key(row, finest)``) and the fitted order."""
-    finest = min(rows, key=lambda r: r["l0"])
+    done = [r for r in rows if r["status"] == "completed"]
     for r in rows:
+        r["error_vs_finest"] = None
+    if not done:
+        return
+    finest = min(done, key=lambda r: r["l0"])
+    for r in done:
         r["error_vs_finest"] = None if r is finest else key(r, finest)
     pts = [(r["l0"], r["error_vs_finest"]) for r in rows
            if r["error_vs_finest"] is not None and r["error_vs_finest"] > 0]
@@ -219,7 +228,7 @@ def main(argv=None) -> int:
         self_convergence(results["dam_break"], front_difference)
     if "cargo_dump" in results:
         self_convergence(results["cargo_dump"], lambda r, f: abs(r["angle_deg"] - f["angle_deg"])
-                         if r["angle_deg"] is not None and f["angle_deg"] is not None else None)
+                         if r.get("angle_deg") is not None and f.get("angle_deg") is not None else None)
         for r in results["cargo_dump"]:
             r["error"] = r["error_vs_finest"]
     for case in ("hydrostatic", "droplet"):  # order against the analytic value

@@ -16,7 +16,8 @@ Errors:
   and against Martin & Moyce (``shared/reference``; the two differ by the gate, README
   "Validation"), and against the finest run's front (self-convergence);
 - ``droplet``: the relative error of the time-averaged inside pressure against sigma / R;
-- ``cargo_dump`` (grains, mu 0.2): the mean angle of repose against the finest run's.
+- ``cargo_dump`` (grains, mu 0.1, the high drop, 4 s): the mean angle of repose against the
+  finest run's.
 
 ``--vary NAME=V1,V2,...`` runs each case at one resolution (``--level``, an index into its
 levels) for each value of a solver setting instead, the first value the reference, and reports
@@ -51,7 +52,11 @@ CASES = {
                   "RMS Z(T), T <= 2.8"),
     "droplet": ([0.0015, 0.001, 0.00075, 0.0005], {"end_time": "0.6", "settle_time": "0.3", "frame_dt": "0.3"},
                 "|p_inside - sigma/R| / (sigma/R)"),
-    "cargo_dump": ([0.015, 0.012, 0.01, 0.007], {"material": "grains_mu02", "end_time": "3", "frame_dt": "1"},
+    # mu 0.1 from the high drop: with mu 0.2, and with mu 0.1 from the low drop, the fill arches
+    # over (or chokes) the opening at these resolutions and leaves no pile to measure (the
+    # paper report's quick runs at l0 = 1 cm, README "Reproducing the paper")
+    "cargo_dump": ([0.015, 0.012, 0.01, 0.0075], {"material": "grains_mu01", "drop_height": "0.34",
+                                                  "end_time": "4", "frame_dt": "1"},
                    "|angle - angle(finest)| [deg]"),
 }
 
@@ -100,7 +105,7 @@ def self_convergence(rows: list[dict], key) -> None:
     pts = [(r["l0"], r["error_vs_finest"]) for r in rows
            if r["error_vs_finest"] is not None and r["error_vs_finest"] > 0]
     order = float(np.polyfit(np.log([p[0] for p in pts]), np.log([p[1] for p in pts]), 1)[0]) \
-        if len(pts) >= 2 else None
+        if len(pts) >= 3 else None  # a slope through two points is no order
     for r in rows:
         r["observed_order"] = order
 
@@ -235,7 +240,7 @@ def main(argv=None) -> int:
         rows_c = results.get(case, [])
         pts = [(r["l0"], r["error"]) for r in rows_c if r.get("error")]
         order = float(np.polyfit(np.log([p[0] for p in pts]), np.log([p[1] for p in pts]), 1)[0]) \
-            if len(pts) >= 2 else None
+            if len(pts) >= 3 else None  # a slope through two points is no order
         for r in rows_c:
             r["observed_order"] = order
     print(f"{'case':<12} {'l0 [m]':>9} {'particles':>9} {'steps':>6} {'wall s':>8} {'p-steps/s':>10} "

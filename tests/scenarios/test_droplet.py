@@ -7,6 +7,8 @@ settling, one piece; round drops of R = 15 and 25 l0 end at 0.04 to 0.09 R. Insi
 fluid with a cohesive pressure of about 57 Pa that does not depend on R, and the R-dependence
 (0.61 Pa) is within the run-to-run spread of about 0.3 Pa per drop (see the xfail below).
 """
+import functools
+
 import pytest
 
 from multiphase_mps.run import prepare, simulate
@@ -17,6 +19,12 @@ def run(**sets):
                    log=lambda *a, **k: None)
     assert res.status == "completed", res.diagnostic
     return res.metrics
+
+
+@functools.lru_cache(maxsize=None)
+def round_drop(radius: float) -> dict:
+    """The round drop of radius ``radius`` at the defaults, run once for both tests below."""
+    return run(radius=radius)
 
 
 def test_square_drop_rounds_without_breaking_up():
@@ -34,7 +42,7 @@ def test_square_drop_rounds_without_breaking_up():
                    "Pa; the absolute inside pressure is 37 to 61 times sigma/R")
 def test_round_drop_inside_pressure_is_laplace():
     for radius in (0.015, 0.025):
-        m = run(radius=radius)
+        m = round_drop(radius)
         assert m["pieces"] == 1
         assert abs(m["pressure_relative_error"]) <= 0.10
 
@@ -47,7 +55,7 @@ def test_laplace_law_holds_for_the_radius_dependent_part():
     """p_in(R1) - p_in(R2) = sigma (1/R1 - 1/R2) within 20 %: the part of the pressure that the
     surface tension makes (the cohesive offset cancels). It passed once at 0.52 Pa (14 % low), in
     a realization that a round-off change did not repeat (-0.14 Pa)."""
-    small, large = run(radius=0.015), run(radius=0.025)
+    small, large = round_drop(0.015), round_drop(0.025)
     expected = small["laplace_pressure"] - large["laplace_pressure"]
     measured = small["inside_pressure"] - large["inside_pressure"]
     assert small["pieces"] == large["pieces"] == 1

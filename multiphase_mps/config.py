@@ -36,6 +36,9 @@ class SolverConfig:
         :data:`GAMMA_DEFAULT`, or :data:`GAMMA_AFTER_CORRECTION` in a scene with a term that
         changes velocities after the pressure correction
         (:meth:`~multiphase_mps.integrator.Simulation.density_gamma`).
+    ppe_walls, ppe_surface, ppe_wall_gap_rate
+        The wall and free-surface rows of the PPE and the share of a wall gap closed per step
+        (see :class:`~multiphase_mps.ppe.PressureSolver`).
     surface_beta : float or None
         Number-density threshold of the free surface (None: 0.97 in 2D, 0.98 in 3D).
     surface_count_ratio : float
@@ -76,8 +79,9 @@ class SolverConfig:
     ppe_reuse: int = 20
     compressibility: float = 1e-9
     ppe_method: str = "amg-cg"
-    ppe_walls: str = "poisson"
+    ppe_walls: str = "neumann"
     ppe_surface: str = "dirichlet"
+    ppe_wall_gap_rate: float = 0.1
     surface_beta: float | None = None
     surface_count_ratio: float = 0.85
     speed_bound: float = 5.0

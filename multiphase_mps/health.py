@@ -24,8 +24,15 @@ def scan(rows, x, v, p, n, n_limit, lo, hi, escape_above, solid_lo, solid_hi, ma
     """Flag bits and squared speed of each material particle ``rows[q]``.
 
     ``n_limit`` is the crowding bound on the number density; a particle outside ``lo .. hi``
-    is ESCAPING if its height is above ``escape_above`` (``inf``: never), else OUTSIDE; IN_WALL if
-    it lies deeper than ``margin`` inside one of the boxes ``solid_lo[k] .. solid_hi[k]``.
+    is ESCAPING if its height is above ``escape_above`` (``inf``: never, a closed scene) or, in
+    an open tank (``escape_above`` finite), if it left through a side of the domain above its
+    floor, else
+    OUTSIDE; IN_WALL if it lies deeper than ``margin`` inside one of the boxes
+    ``solid_lo[k] .. solid_hi[k]``. A side of the domain lies a spacing beyond the walls' outer
+    faces, so a particle out through one went over a wall's top: it cannot have gone through the
+    wall, where IN_WALL flags it first (a wall is three spacings thick and the Courant bound stops
+    a particle that moves one spacing in a step). Water that overtops the 0.3 m tank wall of
+    ``cargo_dump`` falls past the wall's outer face below its top, and was wrongly a failure.
     """
     dim = x.shape[1]
     for q in prange(rows.shape[0]):
@@ -41,11 +48,17 @@ def scan(rows, x, v, p, n, n_limit, lo, hi, escape_above, solid_lo, solid_hi, ma
         if n[i] > n_limit:
             f |= CROWDED
         out = False
+        beside = False  # out through a side of the domain, not its floor or top
         for ax in range(dim):
             if x[i, ax] < lo[ax] or x[i, ax] > hi[ax]:
                 out = True
+                if ax < dim - 1:
+                    beside = True
         if out:
-            f |= ESCAPING if x[i, dim - 1] > escape_above else OUTSIDE
+            # over a wall: above its top, or out through a side (not under the floor)
+            thrown = x[i, dim - 1] > escape_above or (
+                beside and escape_above < np.inf and x[i, dim - 1] >= lo[dim - 1])
+            f |= ESCAPING if thrown else OUTSIDE
         for k in range(solid_lo.shape[0]):
             inside = True
             for ax in range(dim):

@@ -151,7 +151,8 @@ class Simulation:
         self.ppe = PressureSolver(self.lattice.lap_coef, self.lattice.grad_coef, self.lattice.n0,
                                   gamma=self.gamma_base, rtol=config.ppe_rtol,
                                   compressibility=config.compressibility, method=config.ppe_method,
-                                  walls=config.ppe_walls, surface=config.ppe_surface)
+                                  walls=config.ppe_walls, surface=config.ppe_surface,
+                                  spacing=self.l0, wall_gap_rate=config.ppe_wall_gap_rate)
         self.hierarchy = HierarchyReuse(config.ppe_reuse) if config.ppe_method == "amg-cg" else None
         self.nl_old = NeighborList(self.lattice.re)
         self.nl_new = NeighborList(self.lattice.re)
@@ -304,7 +305,7 @@ class Simulation:
         mat_rows, by_material = self._rows()
         x, v = a["x"], a["v"]
         x_n = x.copy()
-        # u^n: where read, acc_last, and the optional Neumann wall rows of the PPE
+        # u^n: where read, acc_last, and the Neumann wall rows of the PPE (the default)
         v_n = v.copy() if (self.keep_acc_last or self.cfg.ppe_walls == "neumann") else None
         acc = np.zeros_like(v)
         ctx = self.context(self.nl_old, dt, acc, by_material)

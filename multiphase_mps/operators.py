@@ -198,8 +198,9 @@ def free_surface(n, count, kind, n_threshold, count_threshold, out):
     particle at the water line an interior row although half its support is dry. Measured on the
     resting column (2D, l0 = 5 mm): such a particle had n = 0.94 n0 and solved to
     p = -0.25 rho g l0, whose pull drove a circulation up the second column from each wall at
-    1.5 cm/s. (With the optional Neumann wall rows of the PPE a wall's ``p = 0`` row is decided by
-    its neighbours instead, :func:`multiphase_mps.ppe._dirichlet_rows`.)
+    1.5 cm/s, with the Poisson wall rows of the PPE. (With its default Neumann wall rows a
+    wall's ``p = 0`` row is decided by its neighbours instead,
+    :func:`multiphase_mps.ppe._dirichlet_rows`.)
     """
     for i in prange(n.shape[0]):
         out[i] = kind[i] != DUMMY and n[i] < n_threshold and (count[i] < count_threshold

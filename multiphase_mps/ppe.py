@@ -16,26 +16,33 @@ correction of step 5 uses; ``alpha`` [1/Pa] is the optional quasi-compressibilit
 2001 that keeps a closed, surface-free region solvable). With a single density the equation is
 the familiar :math:`\\nabla^2 p = \\rho/\\Delta t\\,\\ldots` multiplied by ``1/rho``.
 
-Walls. By default (``walls="poisson"``, Koshizuka et al. 1998) a wall particle's row is a Poisson
-row like a fluid's, and a wall is a ``p = 0`` row when it is flagged free surface (by its number
-density alone, :func:`multiphase_mps.operators.free_surface`). Known defect: with those rows the
-side-wall columns carry vertical flux without a source at their base, so the discrete solution of
-a resting column is not the hydrostatic field. Measured in one solve on a perfect resting lattice
-(u* = -g dt, gamma 0), the pressure drop per layer against rho g l0: 0.93 (2D, 20 across), 0.86
-(2D, 10 across), 0.70 (3D, 8 across), 0.78 (3D, 12 across). In runs the 2D column is within
-3 % RMS at 20 across, the 3D one about 13 % low at 8 across.
-
-``walls="neumann"`` (an option, not the default): a wall row is the wall's Neumann condition,
+Walls. By default (``walls="neumann"``) a wall row is the wall's Neumann condition,
 ``(1/rho) dp/dn = (u* - u_wall) . n / dt``, in pairwise form over its fluid and grain neighbours
 only (no wall-wall pair; :func:`_source`); fluid rows leave their wall pairs out of the
 divergence (the wall row carries that flux), and a wall is a ``p = 0`` row only when none of its
-material neighbours is an interior particle. In one solve it gives 0.998 to 0.999 rho g l0 per
-layer in all four lattices above; in runs the 3D column (l0 = 0.2/12 m) rests with its pressure
-4.2 % RMS off rho g (h - z), which is the free-surface offset below (7.8 % before), and the dam
-break front is within its bounds (0.052 against the MPS curve, 0.238 against Martin & Moyce). It
-is not the default because it fails a violent impact: water dumped from the container
-(``cargo_dump``, 2D l0 = 1 cm) runs up the tank wall in a thin jet and one of its particles
-ends inside the wall at t = 0.64 s (the run stops).
+material neighbours is an interior particle. In one solve on a perfect resting lattice
+(u* = -g dt, gamma 0) it gives 0.998 to 0.999 rho g l0 per layer (2D at 10 and 20 across, 3D at
+8 and 12 across).
+
+The Neumann row alone does not answer a compression: a particle driven into the wall (the water
+dumped from the container in ``cargo_dump`` meets the tank's corner at 2.4 m/s) raises its own
+pressure through its density source, but the wall's pressure stays the extrapolation of its
+neighbours', lower than the intruder's, and with the liquids' consistent gradient a lower
+pressure pulls: measured, a water particle 0.42 l0 above the floor wall layer at 1.5 n0, the
+run stopped at 0.34 s. So a wall row also asks that a material neighbour closer than ``l0``
+separates at ``wall_gap_rate (l0 - r_ij) / dt`` (a Baumgarte-type position term, the walls'
+counterpart of the density source of the material rows): zero on the resting lattice, whose
+nearest pairs are ``l0`` apart, and a wall pressure above the intruder's otherwise. With 0.1 (the
+default; 0.3 was also stable) the water cargo dump runs its 5 s (2D, l0 = 4.8 mm).
+
+``walls="poisson"`` (Koshizuka et al. 1998, the default until these rows): a wall particle's
+row is a Poisson row like a fluid's, and a wall is a ``p = 0`` row when it is flagged free
+surface (by its number density alone, :func:`multiphase_mps.operators.free_surface`). Known
+defect: the side-wall columns carry vertical flux without a source at their base, so the
+discrete solution of a resting column is not the hydrostatic field: the pressure drop per layer
+against rho g l0 is 0.93 (2D, 20 across), 0.86 (2D, 10 across), 0.70 (3D, 8 across), 0.78 (3D,
+12 across), and in runs the 3D column was 13.4 % RMS low at 8 across (6.3 % with Neumann rows,
+all of it the surface offset below).
 
 Free-surface particles are Dirichlet rows (``p = 0``): they stay in the system as decoupled rows
 ``d_i p_i = 0`` and their columns are dropped from their neighbours' rows, so every non-dummy
@@ -174,7 +181,7 @@ def _fill_matrix(rows, unknown_of, dirichlet, kind, rho, start, nbr, w, diag_ext
 
 @njit(cache=True, parallel=True)
 def _source(rows, dirichlet, surface, x, u, u_old, n, kind, start, nbr, w, grad_coef, n0, gamma,
-            dt, scale, neumann_walls, b):
+            dt, scale, neumann_walls, l0, gap_rate, b):
     """Right-hand side of each row (0 on ``p = 0`` rows).
 
     Material row: ``-lambda0 n0/(2d) [ (1-gamma)/dt div u* - gamma/dt^2 (n* - n0)/n0 ]``, the
@@ -189,6 +196,8 @@ def _source(rows, dirichlet, surface, x, u, u_old, n, kind, start, nbr, w, grad_
     vector, which makes the wall's pressure the hydrostatic extrapolation of its neighbours') and
     the normal part of the approach velocity (no penetration; its tangential part, a fluid
     sliding along the wall, must not set the wall's pressure). ``n_i``: away from the dummies.
+    A neighbour closer than ``l0`` adds ``-rate (l0 - |r_ij|)/dt`` to its approach velocity (it
+    is asked to separate; ``rate``: ``gap_rate``).
     """
     dim = x.shape[1]
     for r in prange(rows.shape[0]):
@@ -230,6 +239,12 @@ def _source(rows, dirichlet, surface, x, u, u_old, n, kind, start, nbr, w, grad_
                     acc += (u[j, ax] - u_old[j, ax]) * d
                     un += (u_old[j, ax] - u[i, ax]) * nrm[ax] / nn
                     rn += d * nrm[ax] / nn
+                dist = 0.0
+                for ax in range(dim):
+                    dist += (x[j, ax] - x[i, ax]) ** 2
+                dist = np.sqrt(dist)
+                if rn > 0.0 and dist < l0:
+                    un -= gap_rate * (l0 - dist) / dt
                 s += (acc + un * rn) * w[k]
             b[r] = -s / dt
             continue
@@ -273,9 +288,12 @@ class PressureSolver:
     method : str
         ``"amg-cg"`` (default) or ``"direct"`` (sparse LU, a reference for small tests).
     walls : str
-        ``"poisson"`` (default): the wall row is a Poisson row like a fluid's (Koshizuka et al.
-        1998); ``"neumann"``: a wall row is the Neumann condition, coupled to its material
-        neighbours only (module docstring: what each gets right and wrong).
+        ``"neumann"`` (default): a wall row is the Neumann condition, coupled to its material
+        neighbours only; ``"poisson"``: the wall row is a Poisson row like a fluid's (Koshizuka
+        et al. 1998). The module docstring says what each gets right and wrong.
+    spacing, wall_gap_rate : float
+        The particle spacing l0 [m] and the share of a wall gap (a material neighbour closer
+        than l0 to a wall particle) that a Neumann wall row closes per step (module docstring).
     surface : str
         ``"dirichlet"`` (default): ``p_i = 0``; ``"mirror"``: a free-surface row keeps its
         neighbours and adds virtual ones with ``p_v = -p_i`` for its number-density deficit
@@ -287,12 +305,15 @@ class PressureSolver:
     """
 
     def __init__(self, lap_coef, grad_coef, n0, gamma=0.01, rtol=1e-8, compressibility=1e-9,
-                 method="amg-cg", maxiter=500, walls="poisson", surface="dirichlet"):
+                 method="amg-cg", maxiter=500, walls="neumann", surface="dirichlet", spacing=0.0,
+                 wall_gap_rate=0.0):
         if walls not in ("neumann", "poisson"):
             raise ValueError(f"walls must be 'neumann' or 'poisson', got {walls!r}")
         if surface not in ("mirror", "dirichlet"):
             raise ValueError(f"surface must be 'mirror' or 'dirichlet', got {surface!r}")
         self.walls = walls
+        self.spacing = spacing
+        self.wall_gap_rate = wall_gap_rate
         self.surface = surface
         self.scale = 1.0 / lap_coef
         self.grad_coef = grad_coef
@@ -346,7 +367,7 @@ class PressureSolver:
         if u_old is None:  # read by the Neumann wall rows only
             u_old = u
         _source(rows, dirichlet, surface, x, u, u_old, n, kind, nl.start, nl.j, nl.w, self.grad_coef,
-                self.n0, self.gamma, dt, self.scale, neumann, b)
+                self.n0, self.gamma, dt, self.scale, neumann, self.spacing, self.wall_gap_rate, b)
         return A, b, rows
 
     def solve(self, x, u, n, rho, kind, surface, nl, dt, p, preconditioner=None, u_old=None):

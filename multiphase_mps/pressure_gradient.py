@@ -20,7 +20,7 @@ fluid and grain neighbours (the least-squares MPS gradient of Tamai & Koshizuka 
 Part. Mech. 1:277-305, with a free intercept because the particle's own ``p = 0`` is a boundary
 value, not a sample of the field) and ``c_i`` the kernel-weighted mean of its pair coefficients.
 Wall particles are left out of the fit: their pressure is a boundary row of the PPE, not a sample
-of the liquid's field; with them in the fit (and the optional Neumann wall rows of
+of the liquid's field; with them in the fit (and the Neumann wall rows of
 :mod:`multiphase_mps.ppe`) the particle diagonal to each corner of a 3D tank was lifted out of
 the resting surface (l0 = 2.5 cm: max speed 0.05 m/s at 0.75 s, against 0.011 without them).
 
@@ -41,8 +41,8 @@ apart instead of ``\\hat p`` is the pair stabilisation of Tsuruta, Khayyer & Got
 
 In the consistent form a negative pressure counts as zero (``max(p, 0)``, as Koshizuka & Oka
 1996 set it): without tension in the pair terms nothing pulls liquid particles together.
-Measured (``cargo_dump`` of water, 2D l0 = 1 cm, the optional Neumann walls): the jet that runs up the tank
-wall after the impact had interior pressures down to -475 Pa, and their pull collapsed a pair
+Measured (``cargo_dump`` of water, 2D l0 = 1 cm, Neumann wall rows): the jet that runs up the
+tank wall after the impact had interior pressures down to -475 Pa, and their pull collapsed a pair
 (n = 1.5 n0 at t = 0.46 s, the run stopped); with the clamp it completes and spreads flat. The
 minimum form needs no clamp: its pair terms are never negative.
 

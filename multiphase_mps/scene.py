@@ -77,9 +77,10 @@ class Scene:
     gravity_direction: tuple | None = None
     probes: list[Probe] = field(default_factory=list)
     info: dict = field(default_factory=dict)
-    #: height [m] above which a material particle that leaves the domain has splashed over the
-    #: walls of an open tank: it is removed and counted (``summary.json`` -> ``escaped``) instead
-    #: of stopping the run; ``None``: leaving the domain anywhere is a blow-up
+    #: the top of an open tank's walls [m]: a material particle that leaves the domain above it,
+    #: or through a side of the domain (over a wall, :func:`~multiphase_mps.health.scan`), has
+    #: splashed out of the tank: it is removed and counted (``summary.json`` -> ``escaped``)
+    #: instead of stopping the run; ``None``: leaving the domain anywhere is a blow-up
     escape_above: float | None = None
 
     def material(self, name: str) -> MaterialModel:

@@ -125,3 +125,23 @@ def test_errors_cross_process_boundaries():
     assert (e.field, e.message) == ("l0", "got 5 m: allowed (0, 1] m")
     u = pickle.loads(pickle.dumps(SimulationUnstable("speed", 3, 0.1, [4, 5], "|u| <= 1", "2 m/s")))
     assert u.as_dict() == SimulationUnstable("speed", 3, 0.1, [4, 5], "|u| <= 1", "2 m/s").as_dict()
+
+
+def test_water_over_a_wall_escapes_below_the_wall_top_but_not_through_the_floor():
+    """Water that overtops an open tank's wall falls past the wall's outer face below its top
+    (cargo_dump: the jet up the 0.3 m wall); out through a side it escapes, under the floor it is
+    a blow-up."""
+    sim = column()
+    a = sim.state.arrays
+    lo, hi = sim.scene.domain
+    i = deepest_particle(sim)
+    a["x"][i] = [hi[0] + 0.5 * sim.l0, sim.scene.escape_above - 3.0 * sim.l0]
+    a["v"][i] = [0.0, -1.0]
+    sim.step()
+    assert sim.state.ledger["escaped"] == 1
+    j = deepest_particle(sim)
+    pid = int(sim.state.arrays["id"][j])
+    sim.state.arrays["x"][j] = [hi[0] + 0.5 * sim.l0, lo[1] - sim.l0]
+    with pytest.raises(SimulationUnstable) as info:
+        sim.step()
+    assert info.value.check == "domain" and pid in info.value.particle_ids

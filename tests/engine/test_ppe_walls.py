@@ -17,23 +17,31 @@ from multiphase_mps.run import prepare
 G, RHO = 9.81, 1000.0
 
 
-def layer_drops(dim, l0, walls):
+def resting_column(dim, l0, walls, gap_rate=None, lift=None, gamma=0.0, dt=1e-3):
+    """One direct solve on the column's perfect lattice; ``lift(x, kind)`` may move particles."""
     sim = prepare("hydrostatic", {"dim": str(dim), "l0": str(l0)})[2]
     a, L = sim.state.arrays, sim.lattice
-    x, kind = a["x"], a["kind"]
+    x, kind = a["x"].copy(), a["kind"]
+    if lift is not None:
+        lift(x, kind)
     nl = NeighborList(L.re)
     nl.build(x)
     n = np.zeros(len(x))
     ops.number_density(nl.start, nl.w, n)
     surface = np.zeros(len(x), np.bool_)
     ops.free_surface(n, nl.count, kind, sim.cfg.beta(dim) * L.n0, 0.85 * L.neighbor_count0, surface)
-    dt = 1e-3
     u = np.zeros_like(x)
     u[kind == ops.MATERIAL, -1] = -G * dt
     p = np.zeros(len(x))
-    ppe = PressureSolver(L.lap_coef, L.grad_coef, L.n0, gamma=0.0, compressibility=0.0,
-                         method="direct", walls=walls)
+    rate = sim.cfg.ppe_wall_gap_rate if gap_rate is None else gap_rate
+    ppe = PressureSolver(L.lap_coef, L.grad_coef, L.n0, gamma=gamma, compressibility=0.0,
+                         method="direct", walls=walls, spacing=l0, wall_gap_rate=rate)
     ppe.solve(x, u, n, np.full(len(x), RHO), kind, surface, nl, dt, p, u_old=np.zeros_like(x))
+    return x, kind, p, nl
+
+
+def layer_drops(dim, l0, walls):
+    x, kind, p, _nl = resting_column(dim, l0, walls)
     # the mean pressure of each liquid layer, from the surface down
     liquid = kind == ops.MATERIAL
     z = np.round(x[liquid, -1] / l0 - 0.5).astype(int)
@@ -51,3 +59,36 @@ def test_poisson_wall_rows_lose_flux_up_the_side_walls_in_3d():
     """The known defect, pinned: a third of the weight missing per layer at 8 across."""
     drops = layer_drops(3, 0.025, "poisson")
     assert np.all(drops < 0.8), drops
+
+
+def _press_into_floor(x, kind):
+    """Push the bottom-row liquid particle nearest the middle 0.4 l0 towards the floor."""
+    liquid = np.flatnonzero(kind == ops.MATERIAL)
+    bottom = liquid[x[liquid, -1] == x[liquid, -1].min()]
+    i = bottom[np.argmin(np.abs(x[bottom, 0] - np.median(x[bottom, 0])))]
+    x[i, -1] -= 0.4 * 0.01
+    return i
+
+
+@pytest.mark.parametrize("gap_rate", [None, 0.0])
+def test_a_particle_pressed_into_the_wall_is_pushed_back(gap_rate):
+    """With the liquids' consistent gradient an intruder is pushed out of the wall only by wall
+    particles at a pressure above its own by more than the hydrostatic rho g dz. The Neumann
+    rows alone give the floor below it just that extrapolation (in a run, with the intruder's
+    density source and approach velocity, less: the pull that stopped the water cargo dump at
+    0.34 s); the gap term (default rate 0.1) adds a repulsion. Measured on the lattice, the
+    intruder 0.6 l0 above the floor layer: wall - intruder 56 Pa without the gap term (rho g dz =
+    59 Pa), 1544 Pa with it."""
+    box = {}
+    x, kind, p, nl = resting_column(
+        2, 0.01, "neumann", gap_rate,
+        lift=lambda x, kind: box.setdefault("i", _press_into_floor(x, kind)))
+    i = box["i"]
+    js = nl.j[nl.start[i]:nl.start[i + 1]]
+    below = js[(kind[js] == ops.WALL) & (np.linalg.norm(x[js] - x[i], axis=1) < 0.01)]
+    assert below.size == 1
+    excess = (p[below[0]] - p[i]) / (RHO * G * (x[i, -1] - x[below[0], -1]))
+    if gap_rate is None:
+        assert excess > 10.0, excess  # a repulsion, not only the weight of the gap
+    else:
+        assert abs(excess - 1.0) < 0.2, excess  # only the hydrostatic extrapolation

@@ -23,7 +23,8 @@ from .errors import InputError, SimulationUnstable  # noqa: E402
 from .integrator import Simulation  # noqa: E402
 from .material import MaterialModel, SceneInfo  # noqa: E402
 from .params import Parameter, RunParams, param  # noqa: E402
-from .registry import load_material, register_material  # noqa: E402
+from .registry import (load_material, register_material, register_scenario,  # noqa: E402
+                       unregister_material, unregister_scenario)
 from .scene import ParticleBlock, Probe, Scene, WallBlock  # noqa: E402
 from .state import RunState  # noqa: E402
 from .terms import Context, FieldSpec, Form, Stage, Term  # noqa: E402
@@ -31,4 +32,5 @@ from .terms import Context, FieldSpec, Form, Stage, Term  # noqa: E402
 __all__ = ["Context", "FieldSpec", "Form", "InputError", "MaterialModel", "Parameter",
            "ParticleBlock", "Probe", "RunParams", "RunState", "Scene", "SceneInfo",
            "Simulation", "SimulationUnstable", "SolverConfig", "Stage", "Term", "WallBlock",
-           "load_material", "param", "register_material", "__version__"]
+           "load_material", "param", "register_material", "register_scenario",
+           "unregister_material", "unregister_scenario", "__version__"]

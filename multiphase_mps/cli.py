@@ -35,7 +35,7 @@ def _cmd_list(args) -> int:
     from .params import parameters_of
 
     print("scenarios:")
-    for name, ep in sorted(registry.scenarios().items()):
+    for name in sorted(registry.scenarios()):
         mod = registry.scenario(name)
         print(f"  {name:<22} {getattr(mod, 'DESCRIPTION', '')}")
         if args.details:

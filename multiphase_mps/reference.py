@@ -106,7 +106,7 @@ def _scenarios() -> list[str]:
                                 if common.get(pname) != p]
         lines += ["", f'<a id="{_anchor("scenario", name)}"></a>', "", f"### Scenario `{name}`",
                   "", f"{_sentence(getattr(mod, 'DESCRIPTION', ''))} "
-                  f"Source: {_source(table[name].value)}.", ""]
+                  f"Source: {_source(mod.__name__)}.", ""]
         lines += _table(own) if own else ["No parameters besides the common ones."]
     return lines
 

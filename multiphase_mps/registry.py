@@ -7,7 +7,12 @@
 - Material **definitions** are TOML files (``materials/*.toml`` in the package ``mps_materials``,
   every ``*.toml`` in the folders of ``MPS_MATERIALS_PATH``, or a path given directly); each names
   a model and gives its parameters with units.
-- **Scenarios** are modules registered under ``multiphase_mps.scenarios``.
+- **Scenarios** are modules registered under the entry-point group ``multiphase_mps.scenarios``,
+  or in code with :func:`register_scenario`.
+
+What is registered in code lasts for the Python process (a script, a notebook, a test) and can be
+taken back with :func:`unregister_material` / :func:`unregister_scenario`; the entry points are
+what every process, and the ``mps`` command line, sees.
 """
 from __future__ import annotations
 
@@ -17,6 +22,7 @@ import importlib.resources
 import os
 import tomllib
 from pathlib import Path
+from types import ModuleType
 
 from .errors import InputError
 from .material import MaterialModel
@@ -40,6 +46,20 @@ def register_material(cls: type[MaterialModel], provider: str = "code") -> type[
     if _models is not None:
         _models[key] = (cls, provider)
     return cls
+
+
+def _forget(table: dict, key: str, field: str) -> None:
+    """Drop ``key`` from a table of code registrations, or say what is registered."""
+    if key not in table:
+        raise InputError(field, f"{field} {key!r} was not registered in code; registered: "
+                                f"{', '.join(sorted(table)) or 'none'}")
+    del table[key]
+
+
+def unregister_material(key: str) -> None:
+    """Forget a model registered in code with :func:`register_material` (entry points stay)."""
+    _forget(_code_models, key, "model")
+    reset()
 
 
 def reset() -> None:
@@ -164,12 +184,62 @@ def materials_catalogue() -> list[dict]:
 
 # ---------------------------------------------------------------------------- scenarios
 
-def scenarios() -> dict[str, md.EntryPoint]:
+#: what :func:`multiphase_mps.run.prepare` and the CLI read from a scenario module
+SCENARIO_REQUIRES = ("NAME", "DESCRIPTION", "Params", "build_scene")
+
+_code_scenarios: dict[str, tuple[ModuleType, str]] = {}
+
+
+def _entry_point_scenarios() -> dict[str, md.EntryPoint]:
     return {ep.name: ep for ep in md.entry_points(group=SCENARIO_GROUP)}
 
 
+def register_scenario(module: ModuleType | str, provider: str = "code") -> ModuleType:
+    """Register a scenario module (or its import path) in code, under its ``NAME``.
+
+    The module needs ``NAME``, ``DESCRIPTION``, ``Params`` and ``build_scene`` (the scenario
+    guide, ``docs/writing_a_scenario.md``); a name an entry point or another module already holds
+    is an error naming both. A run of it resumes (``mps run --resume``) only in a process that
+    registered it again; the entry point makes it known to every process."""
+    if isinstance(module, str):
+        try:
+            module = importlib.import_module(module)
+        except ImportError as exc:
+            raise InputError("scenario", f"cannot import scenario module {module!r}: {exc}") from None
+    missing = [a for a in SCENARIO_REQUIRES if not hasattr(module, a)]
+    if missing:
+        raise InputError("scenario", f"module {module.__name__} lacks {', '.join(missing)}; a "
+                                     f"scenario module needs {', '.join(SCENARIO_REQUIRES)}")
+    name = module.NAME
+    eps = _entry_point_scenarios()
+    if name in eps and eps[name].value != module.__name__:
+        raise InputError("scenario", f"scenario {name!r} is provided twice: by the entry point "
+                                     f"{eps[name].value} and by {provider} ({module.__name__})")
+    prior = _code_scenarios.get(name)
+    if prior is not None and prior[0] is not module:
+        raise InputError("scenario", f"scenario {name!r} is provided twice: by {prior[1]} "
+                                     f"({prior[0].__name__}) and by {provider} ({module.__name__})")
+    _code_scenarios[name] = (module, provider)
+    return module
+
+
+def unregister_scenario(name: str) -> None:
+    """Forget a scenario registered in code with :func:`register_scenario`."""
+    _forget(_code_scenarios, name, "scenario")
+
+
+def scenarios() -> dict[str, str]:
+    """Scenario name -> where it comes from (the entry point's module, or the code provider)."""
+    table = {name: ep.value for name, ep in _entry_point_scenarios().items()}
+    table.update({name: f"{prov} ({mod.__name__})" for name, (mod, prov) in _code_scenarios.items()})
+    return table
+
+
 def scenario(name: str):
-    table = scenarios()
-    if name not in table:
-        raise InputError("scenario", f"unknown scenario {name!r}; known: {', '.join(sorted(table))}")
-    return importlib.import_module(table[name].value)
+    if name in _code_scenarios:
+        return _code_scenarios[name][0]
+    eps = _entry_point_scenarios()
+    if name not in eps:
+        known = sorted(set(eps) | set(_code_scenarios))
+        raise InputError("scenario", f"unknown scenario {name!r}; known: {', '.join(known)}")
+    return importlib.import_module(eps[name].value)

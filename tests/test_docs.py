@@ -61,6 +61,7 @@ def guide_env(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     monkeypatch.setattr(sys, "path", list(sys.path))
     monkeypatch.setattr(registry, "_code_models", dict(registry._code_models))
+    monkeypatch.setattr(registry, "_code_scenarios", dict(registry._code_scenarios))
     monkeypatch.delenv("MPS_MATERIALS_PATH", raising=False)
     before = set(sys.modules)
     registry.reset()

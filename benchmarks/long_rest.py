@@ -67,7 +67,7 @@ def frames_2d(run_dir: Path, t_from: float):
 def volume(s, x, walls) -> float:
     n0, l0, re = s["lattice"]["n0"], s["lattice"]["l0"], s["lattice"]["re"]
     n = number_density(x, walls, re)
-    inner = interior(x, n, n0, 3.0 * l0)
+    inner = interior(x, n, n0, 3.0 * l0)  # a resting lattice: n alone marks its surface
     return float(np.mean(n[inner]) / n0 - 1.0) if inner.any() else float("nan")
 
 

@@ -15,9 +15,9 @@ object, no kernel) and judges every frame:
   Not judged without gravity or with surface tension (``energy_excess_max`` NaN): a surface
   potential releases energy that positions and velocities alone cannot weigh;
 - ``volume``: the mean number density of the interior, computed here from the positions (material
-  particles farther than 3 l0 from any particle with n < 0.97 n0, so that their whole
-  neighbourhood is filled), stays within ``volume_tol`` (1 %) of n0 in the last frame; judged
-  only when that interior holds at least a tenth of the material (a flow in motion has no bulk:
+  particles farther than 3 l0 from any surface particle, one with n < 0.97 n0 and fewer than
+  0.85 N0 neighbours, :func:`interior`), stays within ``volume_tol`` (1 %) of n0 in the last
+  frame; judged only when that interior holds at least a tenth of the material (a flow in motion has no bulk:
   ``volume_last`` is then NaN), the largest deviation over the frames is reported too.
 
 ``python -m multiphase_mps.audit RUN_DIR`` prints the verdict as JSON (exit 1 when it fails).
@@ -66,9 +66,11 @@ def _hull(geometry: dict):
     return np.min([b[0] for b in boxes], axis=0), np.max([b[1] for b in boxes], axis=0)
 
 
-def number_density(x: np.ndarray, others: np.ndarray, re: float) -> np.ndarray:
+def number_density(x: np.ndarray, others: np.ndarray, re: float,
+                   with_count: bool = False) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
     """n_i = sum_j (1 - r_ij^2 / re^2)^3 over every particle j (material and wall) within re of
-    material particle i (the paper's weight, Eq. 4), from positions alone."""
+    material particle i (the paper's weight, Eq. 4), from positions alone; with ``with_count``
+    also the number of those neighbours."""
     from scipy.spatial import cKDTree
 
     pts = np.concatenate([x, others])
@@ -76,14 +78,27 @@ def number_density(x: np.ndarray, others: np.ndarray, re: float) -> np.ndarray:
     r2 = np.sum((pts[pairs[:, 0]] - pts[pairs[:, 1]]) ** 2, axis=1)
     w = (1.0 - r2 / re ** 2) ** 3
     n = np.bincount(pairs[:, 0], w, len(pts)) + np.bincount(pairs[:, 1], w, len(pts))
-    return n[: len(x)]
+    if not with_count:
+        return n[: len(x)]
+    count = np.bincount(pairs[:, 0], minlength=len(pts)) + np.bincount(pairs[:, 1], minlength=len(pts))
+    return n[: len(x)], count[: len(x)]
 
 
-def interior(x: np.ndarray, n: np.ndarray, n0: float, reach: float, beta: float = 0.97) -> np.ndarray:
-    """Particles farther than ``reach`` from any particle with n < beta n0 (the surface)."""
+def interior(x: np.ndarray, n: np.ndarray, n0: float, reach: float, beta: float = 0.97,
+             count: np.ndarray | None = None, count0: float | None = None,
+             count_ratio: float = 0.85) -> np.ndarray:
+    """Particles farther than ``reach`` from any surface particle: n < beta n0 and, where the
+    neighbour counts are given, fewer than ``count_ratio count0`` neighbours too (the two
+    criteria of method.md section 2). The count keeps a disordered bulk a bulk: in a lattice
+    jittered by 0.1 to 0.2 l0 many inner particles have n below 0.97 n0 (the weight is steep at
+    close range) but a full neighbourhood; by n alone the cargo dump's jittered pile (0.2 l0,
+    1.5 s) had no interior at all and its volume went unjudged, with both criteria 83 % of it is
+    interior, at n/n0 - 1 = -0.17 %."""
     from scipy.spatial import cKDTree
 
     surface = n < beta * n0
+    if count is not None and count0 is not None:
+        surface &= count < count_ratio * count0
     if not surface.any():
         return np.ones(len(x), bool)
     d, _ = cKDTree(x[surface]).query(x, k=1, distance_upper_bound=reach)
@@ -158,8 +173,9 @@ def audit_run(run_dir: Path, leak_depth: float = 0.25, energy_tol: float = 0.02,
         else:
             res.energy_excess_max = float("nan")
         walls = f["points"][~mat][:, [0, 2]] if dim == 2 else f["points"][~mat]
-        n = number_density(x, walls, summary["lattice"]["re"])
-        inner = interior(x, n, n0, 3.0 * l0)
+        n, count = number_density(x, walls, summary["lattice"]["re"], with_count=True)
+        inner = interior(x, n, n0, 3.0 * l0, count=count,
+                         count0=summary["lattice"].get("neighbor_count0"))
         # a flow in motion has no bulk to speak of (a dilated region counts as surface)
         volumes.append(float(np.mean(n[inner]) / n0 - 1.0) if inner.sum() >= 0.1 * len(x)
                        else float("nan"))

@@ -87,3 +87,17 @@ def test_a_particle_thrown_over_the_walls_is_not_a_leak(clean_run, tmp_path):
         mesh.points = pts
     a = planted(clean_run, tmp_path, thrown)
     assert "leak" not in {f["check"] for f in a.failures}
+
+
+def test_a_jittered_bulk_is_judged_and_its_compression_caught(tmp_path):
+    """In a lattice jittered by 0.2 l0 many inner particles have n < 0.97 n0 with a full
+    neighbourhood; the surface is where both criteria hold, so the bulk is still judged (by n
+    alone it had no interior and its volume went unjudged). Measured: -0.53 % in the last frame."""
+    out = tmp_path / "jittered"
+    simulate("hydrostatic", {"l0": "0.02", "end_time": "0.3", "settle_time": "0.1", "frame_dt": "0.1",
+                             "jitter": "0.2"}, out, progress=False, log=lambda *a, **k: None)
+    a = audit_run(out)
+    assert a.passed, a.failures
+    assert np.isfinite(a.volume_last) and abs(a.volume_last) < 0.01
+    squeezed = planted(out, tmp_path, compressed_bulk)
+    assert "volume" in {f["check"] for f in squeezed.failures}, squeezed.failures

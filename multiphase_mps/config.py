@@ -38,7 +38,8 @@ class SolverConfig:
         (:meth:`~multiphase_mps.integrator.Simulation.density_gamma`).
     ppe_walls, ppe_surface, ppe_wall_gap_rate
         The wall and free-surface rows of the PPE and the share of a wall gap closed per step
-        (see :class:`~multiphase_mps.ppe.PressureSolver`).
+        (see :class:`~multiphase_mps.ppe.PressureSolver`); ``ppe_walls="auto"`` (default) picks
+        the wall rows from the scene's materials (:func:`wall_rows_for`).
     surface_beta : float or None
         Number-density threshold of the free surface (None: 0.97 in 2D, 0.98 in 3D).
     surface_count_ratio : float
@@ -79,7 +80,7 @@ class SolverConfig:
     ppe_reuse: int = 20
     compressibility: float = 1e-9
     ppe_method: str = "amg-cg"
-    ppe_walls: str = "neumann"
+    ppe_walls: str = "auto"
     ppe_surface: str = "dirichlet"
     ppe_wall_gap_rate: float = 0.1
     surface_beta: float | None = None
@@ -95,6 +96,20 @@ class SolverConfig:
 
     def beta(self, dim: int) -> float:
         return self.surface_beta if self.surface_beta is not None else (0.97 if dim == 2 else 0.98)
+
+
+def wall_rows_for(materials) -> str:
+    """The PPE's wall rows for a scene of these materials: ``"neumann"`` when every one uses the
+    consistent pressure gradient (liquids), else ``"poisson"``.
+
+    The Neumann rows make the wall pressure the hydrostatic extrapolation of the liquid's, which
+    is what the consistent gradient needs to hold a resting column (3D, l0 = 1 cm: 2.55 % RMS
+    against 13.4 % at 8 across with Poisson rows, :mod:`~multiphase_mps.ppe`). Grains keep the
+    minimum-pressure form, with its repulsive offset, and were validated with the Poisson rows;
+    with Neumann rows the paper's high cargo dump (mu 0.1, 0.34 m) stopped on created energy when
+    the stream hit the floor (4.1 % of M g dz at 0.23 s; 2.6 % at 0.36 s without the rows'
+    impact terms), while the Poisson rows run it. A scene with grains keeps them."""
+    return "neumann" if all(m.pressure_gradient == "consistent" for m in materials) else "poisson"
 
 
 #: The largest density ratio of one scene's materials that the shared PPE was validated at:

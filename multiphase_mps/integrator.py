@@ -15,6 +15,7 @@ solve; it knows nothing about particular materials or files. One step:
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import numpy as np
 from numba import njit, prange
@@ -24,6 +25,7 @@ from . import operators as ops
 from .buoyancy import buoyancy_correction
 from .collision import collide
 from .config import (GAMMA_AFTER_CORRECTION, GAMMA_DEFAULT, SolverConfig, check_density_ratio,
+                     wall_rows_for,
                      check_fixed_dt, viscous_dt_limit)
 from .errors import InputError, SimulationUnstable
 from .kernel import lattice_constants
@@ -119,6 +121,8 @@ class Simulation:
         # per material index (walls last): the minimum-pressure gradient form
         self.minimum_gradient = np.array([m.pressure_gradient == "minimum" for m in self.materials]
                                          + [False])
+        if config.ppe_walls == "auto":
+            config = self.cfg = replace(config, ppe_walls=wall_rows_for(self.active_materials))
         # the pair stabilisation acts on pairs of consistent-form particles only: none, none run
         self.stabilized = config.ds_distance > 0.0 and scene.gravity > 0.0 and any(
             m.pressure_gradient == "consistent" for m in self.active_materials)
@@ -306,7 +310,7 @@ class Simulation:
         x, v = a["x"], a["v"]
         x_n = x.copy()
         # u^n: where read, acc_last, and the Neumann wall rows of the PPE (the default)
-        v_n = v.copy() if (self.keep_acc_last or self.cfg.ppe_walls == "neumann") else None
+        v_n = v.copy() if (self.keep_acc_last or self.ppe.walls == "neumann") else None
         acc = np.zeros_like(v)
         ctx = self.context(self.nl_old, dt, acc, by_material)
         # --- 2. PREPARE and EXPLICIT terms, gravity, prediction ------------------------------

@@ -16,7 +16,11 @@ correction of step 5 uses; ``alpha`` [1/Pa] is the optional quasi-compressibilit
 2001 that keeps a closed, surface-free region solvable). With a single density the equation is
 the familiar :math:`\\nabla^2 p = \\rho/\\Delta t\\,\\ldots` multiplied by ``1/rho``.
 
-Walls. By default (``walls="neumann"``) a wall row is the wall's Neumann condition,
+Walls. The rows of the wall particles are one of two models; a run picks them from its
+materials (``SolverConfig.ppe_walls="auto"``, :func:`multiphase_mps.config.wall_rows_for`):
+Neumann rows for a scene of liquids, Poisson rows for a scene with grains.
+
+With ``walls="neumann"`` a wall row is the wall's Neumann condition,
 ``(1/rho) dp/dn = (u* - u_wall) . n / dt``, in pairwise form over its fluid and grain neighbours
 only (no wall-wall pair; :func:`_source`); fluid rows leave their wall pairs out of the
 divergence (the wall row carries that flux), and a wall is a ``p = 0`` row only when none of its
@@ -35,7 +39,8 @@ counterpart of the density source of the material rows): zero on the resting lat
 nearest pairs are ``l0`` apart, and a wall pressure above the intruder's otherwise. With 0.1 (the
 default; 0.3 was also stable) the water cargo dump runs its 5 s (2D, l0 = 4.8 mm).
 
-``walls="poisson"`` (Koshizuka et al. 1998, the default until these rows): a wall particle's
+``walls="poisson"`` (Koshizuka et al. 1998; every scene's until session 8, and still that of
+scenes with grains, whose minimum-form gradient was validated with it): a wall particle's
 row is a Poisson row like a fluid's, and a wall is a ``p = 0`` row when it is flagged free
 surface (by its number density alone, :func:`multiphase_mps.operators.free_surface`). Known
 defect: the side-wall columns carry vertical flux without a source at their base, so the
@@ -288,9 +293,10 @@ class PressureSolver:
     method : str
         ``"amg-cg"`` (default) or ``"direct"`` (sparse LU, a reference for small tests).
     walls : str
-        ``"neumann"`` (default): a wall row is the Neumann condition, coupled to its material
-        neighbours only; ``"poisson"``: the wall row is a Poisson row like a fluid's (Koshizuka
-        et al. 1998). The module docstring says what each gets right and wrong.
+        ``"neumann"``: a wall row is the Neumann condition, coupled to its material neighbours
+        only; ``"poisson"``: the wall row is a Poisson row like a fluid's (Koshizuka et al.
+        1998). The module docstring says what each gets right and wrong; the simulation picks
+        one per scene.
     spacing, wall_gap_rate : float
         The particle spacing l0 [m] and the share of a wall gap (a material neighbour closer
         than l0 to a wall particle) that a Neumann wall row closes per step (module docstring).

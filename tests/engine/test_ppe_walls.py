@@ -19,7 +19,7 @@ G, RHO = 9.81, 1000.0
 
 def resting_column(dim, l0, walls, gap_rate=None, lift=None, gamma=0.0, dt=1e-3):
     """One direct solve on the column's perfect lattice; ``lift(x, kind)`` may move particles."""
-    sim = prepare("hydrostatic", {"dim": str(dim), "l0": str(l0)})[2]
+    sim = prepare("hydrostatic", {"dim": str(dim), "l0": str(l0)})[2]  # walls chosen below
     a, L = sim.state.arrays, sim.lattice
     x, kind = a["x"].copy(), a["kind"]
     if lift is not None:
@@ -92,3 +92,17 @@ def test_a_particle_pressed_into_the_wall_is_pushed_back(gap_rate):
         assert excess > 10.0, excess  # a repulsion, not only the weight of the gap
     else:
         assert abs(excess - 1.0) < 0.2, excess  # only the hydrostatic extrapolation
+
+
+@pytest.mark.parametrize("scenario, sets, walls", [
+    ("hydrostatic", {}, "neumann"),                          # a liquid: consistent gradient
+    ("cargo_dump", {"material": "water"}, "neumann"),
+    ("cargo_dump", {}, "poisson"),                           # grains: minimum form
+    ("sediment_into_water", {}, "poisson"),                  # water and grains together
+    ("droplet", {}, "poisson"),                              # surface tension: minimum form
+])
+def test_the_wall_rows_follow_the_scenes_gradient_forms(scenario, sets, walls):
+    """``ppe_walls="auto"`` (the default, config.wall_rows_for): Neumann rows only where every
+    material uses the consistent gradient; the resolved choice is the run's config (summary)."""
+    sim = prepare(scenario, sets)[2]
+    assert sim.cfg.ppe_walls == walls and sim.ppe.walls == walls

@@ -175,11 +175,14 @@ def main(argv=None) -> int:
     print(f"{'case':<12} {'exit':>4} {'p99 m/s':>9} {'limit':>9} {'max m/s':>9} {'p-noise':>8} "
           f"{'drift mm':>8} {'leaked':>6} {'mass err':>9} {'volume':>8}")
     for name, c in cases.items():
-        print(f"{name:<12} {c['exit_code']:>4} {c.get('p99_speed_max', float('nan')):9.2e} "
-              f"{c.get('creep_limit_m_s', float('nan')):9.2e} {c.get('speed_max', float('nan')):9.2e} "
-              f"{c.get('pressure_noise_max', float('nan')):8.4f} "
-              f"{1e3 * c.get('profile_drift_m', float('nan')):8.2f} {len(c.get('leaked', [])):>6} "
-              f"{c.get('mass_error', float('nan')):9.2e} {c.get('volume_drift', float('nan')):+8.4f}")
+        def num(key):  # a figure the case does not have (or stored as null): NaN
+            v = c.get(key)
+            return float("nan") if v is None else v
+        print(f"{name:<12} {c['exit_code']:>4} {num('p99_speed_max'):9.2e} "
+              f"{num('creep_limit_m_s'):9.2e} {num('speed_max'):9.2e} "
+              f"{num('pressure_noise_max'):8.4f} "
+              f"{1e3 * num('profile_drift_m'):8.2f} {len(c.get('leaked', [])):>6} "
+              f"{num('mass_error'):9.2e} {num('volume_drift'):+8.4f}")
     report = {"machine": platform.platform(), "date": time.strftime("%Y-%m-%d %H:%M:%S"),
               "rest_s": args.rest, "wall_s": time.perf_counter() - t0, "cases": cases}
     (out / "long_rest.json").write_text(json.dumps(json_safe(report), indent=1, allow_nan=False))

@@ -168,6 +168,10 @@ class RunParams:
                              "weight of the density-deviation source in the mixed PPE source (none: "
                              "0.01, or 0.02 in a scene with grains, whose friction changes velocities "
                              "after the pressure correction)", lo=0.0, hi=1.0, optional=True, type=float)
+    ppe_walls: str = param("auto", "", "the PPE's wall rows: neumann (exact hydrostatics), poisson "
+                           "(Koshizuka et al. 1998), or auto: neumann in a scene of liquids, poisson "
+                           "with grains (see multiphase_mps.ppe)", type=str,
+                           choices=("auto", "neumann", "poisson"))
     ppe_reuse: int = param(20, "steps", "most time steps one multigrid hierarchy of the PPE is reused "
                            "(1: rebuilt every step; see multiphase_mps.ppe_reuse)", lo=1, hi=1000)
     jitter: float = param(0.0, "l0", "random displacement of the initial lattice (max, per axis)",

@@ -51,7 +51,7 @@ class RunResult:
 def solver_config(params, unsafe_dt: bool = False) -> SolverConfig:
     return SolverConfig(courant=params.courant, dt=params.dt, unsafe_dt=unsafe_dt,
                         ppe_rtol=params.ppe_rtol, ppe_gamma=params.ppe_gamma,
-                        ppe_reuse=params.ppe_reuse,
+                        ppe_reuse=params.ppe_reuse, ppe_walls=params.ppe_walls,
                         ds_distance=params.ds_distance,
                         buoyancy_correction=params.buoyancy_correction)
 

@@ -106,3 +106,12 @@ def test_the_wall_rows_follow_the_scenes_gradient_forms(scenario, sets, walls):
     material uses the consistent gradient; the resolved choice is the run's config (summary)."""
     sim = prepare(scenario, sets)[2]
     assert sim.cfg.ppe_walls == walls and sim.ppe.walls == walls
+
+
+def test_the_wall_rows_can_be_chosen_and_a_bad_choice_is_refused():
+    assert prepare("hydrostatic", {"ppe_walls": "poisson"})[2].ppe.walls == "poisson"
+    assert prepare("cargo_dump", {"ppe_walls": "neumann"})[2].ppe.walls == "neumann"
+    from multiphase_mps import InputError
+    with pytest.raises(InputError) as e:
+        prepare("hydrostatic", {"ppe_walls": "dirichlet"})
+    assert e.value.field == "ppe_walls" and "neumann" in e.value.message

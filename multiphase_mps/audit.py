@@ -17,8 +17,9 @@ object, no kernel) and judges every frame:
 - ``volume``: the mean number density of the interior, computed here from the positions (material
   particles farther than 3 l0 from any surface particle, one with n < 0.97 n0 and fewer than
   0.85 N0 neighbours, :func:`interior`), stays within ``volume_tol`` (1 %) of n0 in the last
-  frame; judged only when that interior holds at least a tenth of the material (a flow in motion has no bulk:
-  ``volume_last`` is then NaN), the largest deviation over the frames is reported too.
+  frame; judged only when that interior holds at least a tenth of the material (a flow in
+  motion has no bulk: ``volume_last`` is then NaN), the largest deviation over the frames is
+  reported too.
 
 ``python -m multiphase_mps.audit RUN_DIR`` prints the verdict as JSON (exit 1 when it fails).
 Particle masses are ``rho l0^dim`` from the summary's materials, gravity is ``summary.json`` →
@@ -176,7 +177,7 @@ def audit_run(run_dir: Path, leak_depth: float = 0.25, energy_tol: float = 0.02,
         n, count = number_density(x, walls, summary["lattice"]["re"], with_count=True)
         inner = interior(x, n, n0, 3.0 * l0, count=count,
                          count0=summary["lattice"].get("neighbor_count0"))
-        # a flow in motion has no bulk to speak of (a dilated region counts as surface)
+        # a flow in motion has no bulk to speak of (a splash or a thin sheet counts as surface)
         volumes.append(float(np.mean(n[inner]) / n0 - 1.0) if inner.sum() >= 0.1 * len(x)
                        else float("nan"))
     if volumes:

@@ -26,8 +26,7 @@ def scan(rows, x, v, p, n, n_limit, lo, hi, escape_above, solid_lo, solid_hi, ma
     ``n_limit`` is the crowding bound on the number density; a particle outside ``lo .. hi``
     is ESCAPING if its height is above ``escape_above`` (``inf``: never, a closed scene) or, in
     an open tank (``escape_above`` finite), if it left through a side of the domain above its
-    floor, else
-    OUTSIDE; IN_WALL if it lies deeper than ``margin`` inside one of the boxes
+    floor, else OUTSIDE; IN_WALL if it lies deeper than ``margin`` inside one of the boxes
     ``solid_lo[k] .. solid_hi[k]``. A side of the domain lies a spacing beyond the walls' outer
     faces, so a particle out through one went over a wall's top: it cannot have gone through the
     wall, where IN_WALL flags it first (a wall is three spacings thick and the Courant bound stops

@@ -25,8 +25,7 @@ from . import operators as ops
 from .buoyancy import buoyancy_correction
 from .collision import collide
 from .config import (GAMMA_AFTER_CORRECTION, GAMMA_DEFAULT, SolverConfig, check_density_ratio,
-                     wall_rows_for,
-                     check_fixed_dt, viscous_dt_limit)
+                     check_fixed_dt, viscous_dt_limit, wall_rows_for)
 from .errors import InputError, SimulationUnstable
 from .kernel import lattice_constants
 from .neighbors import NeighborList, cell_sort_permutation

@@ -239,15 +239,14 @@ def _source(rows, dirichlet, surface, x, u, u_old, n, kind, start, nbr, w, grad_
                 acc = 0.0  # (u*_j - u^n_j) . r_ij: the step's explicit velocity change, whole
                 un = 0.0   # (u^n_j - u_i) . n: the approach velocity, normal part only
                 rn = 0.0
+                r2 = 0.0
                 for ax in range(dim):
                     d = x[j, ax] - x[i, ax]
                     acc += (u[j, ax] - u_old[j, ax]) * d
                     un += (u_old[j, ax] - u[i, ax]) * nrm[ax] / nn
                     rn += d * nrm[ax] / nn
-                dist = 0.0
-                for ax in range(dim):
-                    dist += (x[j, ax] - x[i, ax]) ** 2
-                dist = np.sqrt(dist)
+                    r2 += d * d
+                dist = np.sqrt(r2)
                 if rn > 0.0 and dist < l0:
                     un -= gap_rate * (l0 - dist) / dt
                 s += (acc + un * rn) * w[k]

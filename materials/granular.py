@@ -9,8 +9,14 @@ material (incompressible packing) and add two terms (Kim et al., section 2; meth
    .. math::  p_{h,i} = \\sum_{j \\text{ above } i,\\ |s_j - s_i| < r_f l_0} \\rho_j g \\quad [N/m^3]
 
    over the grains of i's *connected* column: the column ends at a gap of more than
-   ``1.5 l0`` or at a wall, so the container's fill, its floor and a falling stream do not load
-   the pile under them. Heights and the horizontal offset ``s`` are taken along and across
+   ``1.5 l0``, at a wall, and at a grain that approaches (or leaves) the one under it faster
+   than ``sqrt(g l0)`` along their line of centres, so the container's fill, its floor and a
+   falling stream do not load the pile under them. (A stream of grains leaving the orifice stays
+   dense, so the gap alone does not end its column, and the whole fill loads the pile under the
+   mouth: its friction grows until the grains stack into a tower that chokes the mouth. A grain
+   resting on another moves with it, at most 0.01 sqrt(g l0) apart in a pile at rest, while a
+   stream lands at several sqrt(g l0). A stream that slows onto the pile smoothly still loads
+   it: the velocity test ends its column only where the landing is a jump.) Heights and the horizontal offset ``s`` are taken along and across
    gravity. Wall particles get the weight above them as well (for the grain-wall pairs of Eq. 9).
    Computed by links to the nearest grain above (neighbour list) and an offline height sweep with
    a Fenwick tree (2D, O(N log N)), or sorted horizontal cells (3D).
@@ -96,6 +102,10 @@ from . import drag_kernels as dk
 from . import granular_kernels as gk
 
 COLUMN_GAP = 1.5  # [l0] a larger gap in a column ends it (method.md section 3)
+#: [sqrt(g l0)] a grain approaching or leaving the one under it faster than this is landing or
+#: falling, not resting on it, and ends its column: sqrt(g l0) is the speed a grain gains falling
+#: half its own size, a hundred times the rest criterion of a pile (0.01 sqrt(g l0))
+COLUMN_CONTACT_SPEED = 1.0
 
 
 def shear_neighbour_factors(dim: int, re_factor: float = 2.1) -> tuple[float, float]:
@@ -133,8 +143,11 @@ def _frame(g_hat: np.ndarray) -> np.ndarray:
 
 
 def accumulated_weight(x, kind, mat, is_granular_mat, weight_of_mat, start, nbr, gravity, l0, r_f, out,
-                       ambient_density=None):
+                       ambient_density=None, v=None):
     """Fill ``out`` with p_h [N/m^3] for grains and wall particles (0 elsewhere); paper Eq. 8.
+
+    ``v`` [m/s]: the velocities, for the contact test of the column links
+    (:data:`COLUMN_CONTACT_SPEED`); None treats every particle as at rest.
 
     ``ambient_density`` [kg/m^3] per particle (0 where no liquid is near): an immersed grain
     weighs ``(rho_j - rho_fluid) g`` (method.md section 3, buoyant weight).
@@ -146,7 +159,10 @@ def accumulated_weight(x, kind, mat, is_granular_mat, weight_of_mat, start, nbr,
     is_grain = (kind == gk.MATERIAL) & is_granular_mat[mat]
     r_window = r_f * l0
     up = np.empty(x.shape[0], dtype=np.int64)
-    gk.column_links(h, s, kind, is_grain, start, nbr, r_window, COLUMN_GAP * l0, up)
+    if v is None:
+        v = np.zeros_like(x)
+    gk.column_links(h, s, x, v, kind, is_grain, start, nbr, r_window, COLUMN_GAP * l0,
+                    COLUMN_CONTACT_SPEED * np.sqrt(g * l0), up)
     query = np.flatnonzero(is_grain | (kind == gk.WALL))
     top = np.array(h)  # heights of the column tops; only grains and walls are used
     order = query[np.argsort(-h[query], kind="stable")]
@@ -243,7 +259,8 @@ class Granular(MaterialModel):
                 surroundings.update(self._surroundings(ctx, grains, fluids))
                 ambient = surroundings["rho_fluid"]
             accumulated_weight(ctx.x, ctx.kind, ctx.mat, granular_mask(ctx), weight, nbr.start,
-                               nbr.j, ctx.gravity, ctx.lattice.l0, r_f, ctx.accumulated_weight, ambient)
+                               nbr.j, ctx.gravity, ctx.lattice.l0, r_f, ctx.accumulated_weight, ambient,
+                               v=ctx.v)
 
         def friction_run(ctx):
             nbr = ctx.nbr
@@ -316,9 +333,10 @@ class Granular(MaterialModel):
         return [
             Term(key="granular.accumulated_weight", stage=Stage.PREPARE, material=self.name,
                  group=grains, run=weight_run, sources=grains + ("wall",), form=Form.SCENE,
-                 reads=("x",), writes=("accumulated_weight",),
+                 reads=("x", "v"), writes=("accumulated_weight",),
                  doc="p_h: column sum of rho g over the connected column above (Eq. 8)",
-                 parameters={"r_f": r_f, "column_gap_l0": COLUMN_GAP}),
+                 parameters={"r_f": r_f, "column_gap_l0": COLUMN_GAP,
+                             "column_contact_speed_sqrt_g_l0": COLUMN_CONTACT_SPEED}),
             Term(key="granular.friction", stage=Stage.CORRECT, material=self.name, group=grains,
                  run=friction_run, sources=grains + ("wall",), form=Form.PAIR,
                  reads=("v", "acc_last", "accumulated_weight"), writes=("v",),

@@ -17,14 +17,18 @@ DUMMY = 2
 # ----------------------------------------------------------------------------- accumulated weight
 
 @njit(cache=True, parallel=True)
-def column_links(h, s, kind, is_grain, start, nbr, r_window, gap, up):
+def column_links(h, s, x, v, kind, is_grain, start, nbr, r_window, gap, contact_speed, up):
     """``up[i]``: the nearest grain above particle i in its column, or -1.
 
     The column of i is the window ``|s_j - s_i| < r_window`` (both horizontal axes in 3D). The
     link exists if that grain is at most ``gap`` higher and no wall or dummy particle of the window
     lies between them: so a gap in the material or a wall (the container's floor) ends the column.
-    Computed for grains and wall particles (walls carry the weight above them for the grain-wall
-    pairs of Eq. 9); -1 for the others.
+    A grain that approaches i or leaves it faster than ``contact_speed`` along their line of
+    centres (``|(v_j - v_i) . e_ij| > contact_speed``) is not resting on i but landing on it or
+    falling away from it: it is not a link candidate, so a stream falling onto a pile does not load
+    it with everything above (``contact_speed <= 0``: no velocity test). Computed for grains and
+    wall particles (walls carry the weight above them for the grain-wall pairs of Eq. 9); -1 for
+    the others.
     """
     ns = s.shape[1]
     for i in prange(h.shape[0]):
@@ -46,6 +50,15 @@ def column_links(h, s, kind, is_grain, start, nbr, r_window, gap, up):
             if not inside:
                 continue
             if is_grain[j]:
+                if contact_speed > 0.0:
+                    vn = 0.0
+                    r2 = 0.0
+                    for a in range(x.shape[1]):
+                        d = x[j, a] - x[i, a]
+                        vn += (v[j, a] - v[i, a]) * d
+                        r2 += d * d
+                    if abs(vn) > contact_speed * np.sqrt(r2):
+                        continue
                 if dh < best:
                     best = dh
                     best_j = j

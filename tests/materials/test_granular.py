@@ -52,7 +52,7 @@ def test_window_sums_agree_with_brute_force(dim):
     np.testing.assert_allclose(out, ref, rtol=1e-12, atol=1e-12)
 
 
-def _weights(x, kind, l0, gravity=None):
+def _weights(x, kind, l0, gravity=None, v=None):
     dim = x.shape[1]
     g = np.zeros(dim)
     g[-1] = -G
@@ -63,7 +63,7 @@ def _weights(x, kind, l0, gravity=None):
     mat = np.where(kind == gk.MATERIAL, 0, 1).astype(np.int32)
     out = np.zeros(len(x))
     accumulated_weight(x, kind.astype(np.int8), mat, np.array([True, False]), np.array([RHO * G, 0.0]),
-                       nl.start, nl.j, g, l0, 0.65, out)
+                       nl.start, nl.j, g, l0, 0.65, out, v=v)
     return out
 
 
@@ -109,6 +109,34 @@ def test_a_wall_or_a_gap_ends_the_column():
     closed = np.concatenate([pile, block(np.array([0.0, 5 * l0]), np.array([6 * l0, 9 * l0]), l0)])
     ph3 = _weights(closed, np.zeros(len(closed), np.int8), l0)
     assert ph3[np.argmin(closed[:, 1])] == pytest.approx(RHO * G * 8)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_a_stream_landing_on_a_pile_does_not_load_it(dim):
+    """A dense clump touching the pile (no gap) loads it while resting on it, not while it lands
+    on it faster than sqrt(g l0); a pile sliding as a whole keeps its weight (relative speed 0)."""
+    l0 = 0.01
+    width = np.full(dim, 5 * l0)
+    lo = np.zeros(dim)
+    pile = block(lo, np.concatenate([width[:-1], [5 * l0]]), l0)
+    lo_c = lo.copy()
+    lo_c[-1] = 5 * l0
+    clump = block(lo_c, np.concatenate([width[:-1], [12 * l0]]), l0)
+    x = np.concatenate([pile, clump])
+    kind = np.zeros(len(x), np.int8)
+    bottom = np.argmin(x[:, -1])
+    vc = math.sqrt(G * l0)
+    v = np.zeros_like(x)
+    assert _weights(x, kind, l0, v=v)[bottom] == pytest.approx(RHO * G * 11)  # 4 + 7 layers above
+    for speed, loaded in ((0.5 * vc, True), (2.0 * vc, False), (-2.0 * vc, False)):
+        v[len(pile):, -1] = -speed  # the clump moves down (or up) onto the resting pile
+        ph = _weights(x, kind, l0, v=v)
+        expected = 11 if loaded else 4
+        assert ph[bottom] == pytest.approx(RHO * G * expected), (speed / vc, ph[bottom] / (RHO * G))
+    v[:] = 0.0
+    v[:, 0] = 3.0 * vc
+    v[:, -1] = -3.0 * vc  # everything moves together: nothing lands on anything
+    assert _weights(x, kind, l0, v=v)[bottom] == pytest.approx(RHO * G * 11)
 
 
 # ----------------------------------------------------------------------------- friction sweeps

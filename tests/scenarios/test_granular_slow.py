@@ -24,8 +24,8 @@ def dump(mu=0.1, drop=0.17, seed=0):
     return res.metrics
 
 
-@pytest.mark.xfail(strict=True, reason="issue 3 note: measured 25.4, 26.7, 27.0 deg (mean 26.4) for "
-                   "seeds 0-2, 4.1 deg above the paper's 22.3; the chamber empties to 6 %")
+@pytest.mark.xfail(strict=True, reason="issue 3 note: seed 0 empties (3.6 % left, 18.0 deg); seeds 1 "
+                   "and 2 choke the mouth with a tower under the stream (62 %, 71 % left)")
 def test_cargo_dump_mu01_low_drop_angle_of_repose_is_the_papers():
     """A prediction of the equations as written (no calibration): mean of three packings."""
     angles = [dump(seed=s)["pile"]["angle_mean_deg"] for s in (0, 1, 2)]

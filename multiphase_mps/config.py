@@ -117,11 +117,20 @@ def wall_rows_for(materials) -> str:
 #: the pair stabilisation): pressure within 0.9 % RMS of the piecewise rho g h, the light layer
 #: within 4.5 % of its own base pressure, the interface within 0.1 mm of its start after 2 s.
 #: Larger ratios are refused rather than run unvalidated.
-#: weight of the density-deviation source at the default step (Tanaka & Masunaga 2010 range)
-GAMMA_DEFAULT = 0.01
+#: weight of the density-deviation source at the default step (Tanaka & Masunaga 2010 range).
+#: Chosen from the stability map (benchmarks/stability.py, hydrostatic column and coarse dam
+#: break, l0 = 1 cm, 36 cells): with 0.01 the coarse dam break's interior ended 1.0 to 3.3 % below
+#: n0 in 14 cells (silent failures of the 1 % volume bound, a coarse-resolution error of the
+#: incompressibility: the discrete divergence leaves a density error the density term gives back
+#: only a share gamma of per step); with 0.03 three cells stay silent (-1.03 to -1.16 %), with
+#: 0.05 two (-1.07 %, -1.42 %). The default dam break's front error against the MPS curve goes
+#: from 0.048 to 0.064 at 0.05 (bound 0.10; README Speed and accuracy)
+GAMMA_DEFAULT = 0.05
 #: ... in a scene whose terms change velocities after the pressure correction (granular
-#: friction): their change is not divergence free, and only the density term takes the
-#: compression it leaves back out. Measured (stability map, cargo dump of grains mu 0.2,
+#: friction). Their change is not divergence free, and only the density term takes the
+#: compression it leaves back out, but a stronger term's pressure noise loosens static friction
+#: and its push holds the dense stream of a cargo dump against the pile (the mu 0.1 low drop
+#: chokes from 0.02 on, README Granular). Measured (stability map, cargo dump of grains mu 0.2,
 #: l0 = 1 cm, lattice jittered by 0.05 l0, 1.5 s): interior n/n0 - 1 of +1.38 % with 0.01,
 #: +0.51 % with 0.02, +0.17 % with 0.03, +0.08 % with 0.05; but at 0.03 a coulomb mu 0.2 layer
 #: 2.5 deg below atan(mu) no longer rests (p99 speed 0.033 m/s): the stronger density term's

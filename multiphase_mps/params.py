@@ -166,7 +166,7 @@ class RunParams:
                             lo=1e-14, hi=1e-2)
     ppe_gamma: float = param(None, "",
                              "weight of the density-deviation source in the mixed PPE source (none: "
-                             "0.01, or 0.02 in a scene with grains, whose friction changes velocities "
+                             "0.05, or 0.02 in a scene with grains, whose friction changes velocities "
                              "after the pressure correction)", lo=0.0, hi=1.0, optional=True, type=float)
     ppe_walls: str = param("auto", "", "the PPE's wall rows: neumann (exact hydrostatics), poisson "
                            "(Koshizuka et al. 1998), or auto: neumann in a scene of liquids, poisson "

@@ -53,13 +53,15 @@ def test_density_weight_keeps_the_default_and_grows_with_longer_steps():
     sim = small()
     dt0 = 0.2 * sim.l0 / sim.scene.velocity_scale  # the default step at U
     g0 = sim.gamma_base
-    assert g0 == 0.01  # water: the default
+    assert g0 == 0.05  # water: the default (config.GAMMA_DEFAULT, chosen from the stability map)
     assert sim.density_gamma(dt0) == g0 and sim.density_gamma(0.3 * dt0) == g0  # default unchanged
     assert abs(sim.density_gamma(2.5 * dt0) - 6.25 * g0) < 1e-12   # (dt / dt0)^2
     assert sim.density_gamma(20 * dt0) == 1.0                     # the pure density source
 
 
-def test_grains_get_the_stronger_density_weight():
+def test_grains_get_their_own_density_weight():
+    """0.02 in a scene with friction: stronger loosens static friction, and from 0.02 on the mu 0.1
+    low cargo dump already chokes (config.GAMMA_AFTER_CORRECTION)."""
     grains = prepare("cargo_dump", {"l0": "0.015"})[2]
     assert grains.gamma_base == 0.02
     assert prepare("cargo_dump", {"l0": "0.015", "ppe_gamma": "0.05"})[2].gamma_base == 0.05

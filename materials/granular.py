@@ -16,9 +16,9 @@ material (incompressible packing) and add two terms (Kim et al., section 2; meth
    mouth: its friction grows until the grains stack into a tower that chokes the mouth. A grain
    resting on another moves with it, at most 0.01 sqrt(g l0) apart in a pile at rest, while a
    stream lands at several sqrt(g l0). A stream that slows onto the pile smoothly still loads
-   it: the velocity test ends its column only where the landing is a jump.) Heights and the horizontal offset ``s`` are taken along and across
-   gravity. Wall particles get the weight above them as well (for the grain-wall pairs of Eq. 9).
-   Computed by links to the nearest grain above (neighbour list) and an offline height sweep with
+   it: the velocity test ends its column only where the landing is a jump.) Heights and the
+   horizontal offset ``s`` are taken along and across gravity. Wall particles get the weight
+   above them as well (for the grain-wall pairs of Eq. 9). Computed by links to the nearest grain above (neighbour list) and an offline height sweep with
    a Fenwick tree (2D, O(N log N)), or sorted horizontal cells (3D).
 
 2. **Friction** (CORRECT, after the pressure correction, paper Eqs. 7, 9-11), force per unit

@@ -124,7 +124,8 @@ def wall_rows_for(materials) -> str:
 #: incompressibility: the discrete divergence leaves a density error the density term gives back
 #: only a share gamma of per step); with 0.03 three cells stay silent (-1.03 to -1.16 %), with
 #: 0.05 two (-1.07 %, -1.42 %). The default dam break's front error against the MPS curve goes
-#: from 0.048 to 0.064 at 0.05 (bound 0.10; README Speed and accuracy)
+#: from 0.048 to 0.063 (bound 0.10, session 5's realization range 0.062 to 0.075; README
+#: Validation), against Martin & Moyce from 0.248 to 0.221
 GAMMA_DEFAULT = 0.05
 #: ... in a scene whose terms change velocities after the pressure correction (granular
 #: friction). Their change is not divergence free, and only the density term takes the

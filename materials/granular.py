@@ -18,8 +18,9 @@ material (incompressible packing) and add two terms (Kim et al., section 2; meth
    stream lands at several sqrt(g l0). A stream that slows onto the pile smoothly still loads
    it: the velocity test ends its column only where the landing is a jump.) Heights and the
    horizontal offset ``s`` are taken along and across gravity. Wall particles get the weight
-   above them as well (for the grain-wall pairs of Eq. 9). Computed by links to the nearest grain above (neighbour list) and an offline height sweep with
-   a Fenwick tree (2D, O(N log N)), or sorted horizontal cells (3D).
+   above them as well (for the grain-wall pairs of Eq. 9). Computed by links to the nearest
+   grain above (neighbour list) and an offline height sweep with a Fenwick tree (2D,
+   O(N log N)), or sorted horizontal cells (3D).
 
 2. **Friction** (CORRECT, after the pressure correction, paper Eqs. 7, 9-11), force per unit
    volume on grain i

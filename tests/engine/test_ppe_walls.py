@@ -2,13 +2,14 @@
 
 The column of the ``hydrostatic`` scenario (tank walls: a PPE layer and two dummy layers), every
 liquid particle predicted at u* = -g dt, gamma = 0. Below its surface the pressure must drop by
-rho g l0 per layer. Measured (multiphase_mps/ppe.py): the optional Neumann wall rows give 0.998 to
-0.999 rho g l0 in every layer in 2D and 3D; the default Poisson wall rows 0.93 (2D, 20 across)
-and 0.70 (3D, 8 across), the known defect behind the 3D pressure xfail of the hydrostatic test.
+rho g l0 per layer. Measured (multiphase_mps/ppe.py): the Neumann wall rows (a scene of liquids)
+give 0.998 to 0.999 rho g l0 in every layer in 2D and 3D; the Poisson wall rows (a scene with
+grains) 0.93 (2D, 20 across) and 0.70 (3D, 8 across), why liquids do not use them.
 """
 import numpy as np
 import pytest
 
+from multiphase_mps import InputError
 from multiphase_mps import operators as ops
 from multiphase_mps.neighbors import NeighborList
 from multiphase_mps.ppe import PressureSolver
@@ -111,7 +112,6 @@ def test_the_wall_rows_follow_the_scenes_gradient_forms(scenario, sets, walls):
 def test_the_wall_rows_can_be_chosen_and_a_bad_choice_is_refused():
     assert prepare("hydrostatic", {"ppe_walls": "poisson"})[2].ppe.walls == "poisson"
     assert prepare("cargo_dump", {"ppe_walls": "neumann"})[2].ppe.walls == "neumann"
-    from multiphase_mps import InputError
     with pytest.raises(InputError) as e:
         prepare("hydrostatic", {"ppe_walls": "dirichlet"})
     assert e.value.field == "ppe_walls" and "neumann" in e.value.message

@@ -12,8 +12,10 @@ judges the written frames after the settling time:
   against 2 %;
 - leaked particles (the frame auditor's ``leak`` check) and particles lost (mass error: the
   material particle count of the last frame against the first);
-- volume drift: the interior mean n/n0 (computed from positions by the auditor) from the first
-  settled frame to the last, against 1 %.
+- volume drift: the interior volume per particle (the auditor's Delaunay shares,
+  :func:`multiphase_mps.audit.dual_volume`) from the first settled frame to the last, against
+  1 %; the interior mean n/n0 drift is recorded beside it (``n_ratio_drift``, not judged: n
+  also changes when the packing reorders).
 
 Cases: the column as is, the column without the pair stabilisation (``ds_distance=0``, which
 the liquids' consistent gradient needs to come to rest; README "Known defects") and the cargo-dump pile
@@ -35,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from multiphase_mps.audit import audit_run, interior, number_density
+from multiphase_mps.audit import audit_run, dual_volume, interior, number_density
 from multiphase_mps.output import json_safe, read_frame, read_pvd
 from multiphase_mps.pile import profile_drift, repose
 
@@ -64,11 +66,15 @@ def frames_2d(run_dir: Path, t_from: float):
     return s, out
 
 
-def volume(s, x, walls) -> float:
+def volume(s, x, walls) -> tuple[float, float]:
+    """(interior volume per particle / l0^2 - 1, interior mean n / n0 - 1); NaN without interior."""
     n0, l0, re = s["lattice"]["n0"], s["lattice"]["l0"], s["lattice"]["re"]
     n = number_density(x, walls, re)
     inner = interior(x, n, n0, 3.0 * l0)  # a resting lattice: n alone marks its surface
-    return float(np.mean(n[inner]) / n0 - 1.0) if inner.any() else float("nan")
+    if not inner.any():
+        return float("nan"), float("nan")
+    share = dual_volume(np.concatenate([x, walls]))[: len(x)]
+    return float(np.mean(share[inner]) / l0 ** 2 - 1.0), float(np.mean(n[inner]) / n0 - 1.0)
 
 
 def judge(run_dir: Path, settle: float, kind: str) -> dict:
@@ -112,13 +118,14 @@ def judge(run_dir: Path, settle: float, kind: str) -> dict:
                    profile_drift_limit_m=0.5 * l0, angle_start_deg=m0["angle_mean_deg"],
                    angle_end_deg=m1["angle_mean_deg"], pile_grains=int(len(ids)))
     a = audit_run(run_dir)
-    v0, v1 = volume(s, first[1], first[5]), volume(s, last[1], last[5])
+    (v0, n0_dev), (v1, n1_dev) = volume(s, first[1], first[5]), volume(s, last[1], last[5])
     res.update(p99_speed_max=max(p99), p99_speed_end=p99[-1], speed_max=max(vmax),
                share_of_frames_at_rest=float(np.mean([p < limit for p in p99])),
                leaked=[f for f in a.failures if f["check"] == "leak"], audit_passed=a.passed,
                particles_start=int(len(first[4])), particles_end=int(len(last[4])),
                mass_error=float(len(last[4]) / len(first[4]) - 1.0),
-               volume_start=v0, volume_end=v1, volume_drift=v1 - v0, volume_drift_limit=0.01)
+               volume_start=v0, volume_end=v1, volume_drift=v1 - v0, volume_drift_limit=0.01,
+               n_ratio_drift=n1_dev - n0_dev)
     return res
 
 

@@ -14,12 +14,17 @@ object, no kernel) and judges every frame:
   that is numerical (particles thrown out of the tank leave with theirs, which only lowers E).
   Not judged without gravity or with surface tension (``energy_excess_max`` NaN): a surface
   potential releases energy that positions and velocities alone cannot weigh;
-- ``volume``: the mean number density of the interior, computed here from the positions (material
-  particles farther than 3 l0 from any surface particle, one with n < 0.97 n0 and fewer than
-  0.85 N0 neighbours, :func:`interior`), stays within ``volume_tol`` (1 %) of n0 in the last
-  frame; judged only when that interior holds at least a tenth of the material (a flow in
+- ``volume``: the volume per particle of the interior (material particles farther than 3 l0
+  from any surface particle, one with n < 0.97 n0 and fewer than 0.85 N0 neighbours,
+  :func:`interior`), measured geometrically (:func:`dual_volume`: each particle's share of the
+  Delaunay triangulation of all particles), stays within ``volume_tol`` (1 %) of l0^dim in the
+  last frame; judged only when that interior holds at least a tenth of the material (a flow in
   motion has no bulk: ``volume_last`` is then NaN), the largest deviation over the frames is
-  reported too.
+  reported too. The interior mean of n / n0 is reported beside it (``n_ratio_last``,
+  ``n_ratio_max``) but not judged: n depends on the arrangement as well as on the volume. At
+  unchanged volume a hexagonal packing reads n / n0 - 1 = -1.3 % against the square lattice that
+  defines n0, and a lattice jittered by 0.2 l0 +0.7 %, so a bulk that reorders (a column whose
+  rows slide, a settled pile) reads a volume change that is not there.
 
 ``python -m multiphase_mps.audit RUN_DIR`` prints the verdict as JSON (exit 1 when it fails).
 Particle masses are ``rho l0^dim`` from the summary's materials, gravity is ``summary.json`` →
@@ -43,8 +48,10 @@ class Audit:
     frames: int
     failures: list[dict] = field(default_factory=list)
     energy_excess_max: float = 0.0   # max (E(t) - E(0)) / (M g dz), signed
-    volume_last: float = float("nan")  # interior mean n / n0 - 1 in the last frame (NaN: no bulk)
-    volume_max: float = 0.0          # max |interior mean n / n0 - 1| over the frames
+    volume_last: float = float("nan")  # interior volume per particle / l0^dim - 1, last frame (NaN: no bulk)
+    volume_max: float = 0.0          # its max |.| over the frames
+    n_ratio_last: float = float("nan")  # interior mean n / n0 - 1 in the last frame (reported, not judged)
+    n_ratio_max: float = 0.0         # its max |.| over the frames
     leak_depth_max: float = 0.0      # deepest excursion into a wall or beyond the hull [l0]
 
     def as_dict(self) -> dict:
@@ -83,6 +90,30 @@ def number_density(x: np.ndarray, others: np.ndarray, re: float,
         return n[: len(x)]
     count = np.bincount(pairs[:, 0], minlength=len(pts)) + np.bincount(pairs[:, 1], minlength=len(pts))
     return n[: len(x)], count[: len(x)]
+
+
+def dual_volume(points: np.ndarray) -> np.ndarray:
+    """Each point's share [m^dim] of the Delaunay triangulation of ``points`` (rows: 2D or 3D):
+    every simplex's volume split equally among its dim + 1 vertices.
+
+    The shares sum to the triangulated volume, so the mean share over a bulk (points whose
+    simplices all lie inside the material) is its volume per particle whatever the arrangement:
+    l0^dim on a square lattice, on a hexagonal packing of the same density and on a jittered
+    lattice alike. Degenerate simplices of a lattice (cocircular points) have zero volume and
+    change nothing."""
+    from math import factorial
+
+    from scipy.spatial import Delaunay
+
+    dim = points.shape[1]
+    share = np.zeros(len(points))
+    if len(points) < dim + 2:
+        return share
+    simplices = Delaunay(points).simplices
+    edges = points[simplices[:, 1:]] - points[simplices[:, :1]]
+    vol = np.abs(np.linalg.det(edges)) / factorial(dim)
+    np.add.at(share, simplices.ravel(), np.repeat(vol / (dim + 1), dim + 1))
+    return share
 
 
 def interior(x: np.ndarray, n: np.ndarray, n0: float, reach: float, beta: float = 0.97,
@@ -125,7 +156,7 @@ def audit_run(run_dir: Path, leak_depth: float = 0.25, energy_tol: float = 0.02,
                            for m in summary["materials"])
     res = Audit(True, len(frames))
     e0 = scale = None
-    volumes = []
+    volumes, n_ratios = [], []
 
     def fail(check, t, detail):
         res.passed = False
@@ -178,14 +209,24 @@ def audit_run(run_dir: Path, leak_depth: float = 0.25, energy_tol: float = 0.02,
         inner = interior(x, n, n0, 3.0 * l0, count=count,
                          count0=summary["lattice"].get("neighbor_count0"))
         # a flow in motion has no bulk to speak of (a splash or a thin sheet counts as surface)
-        volumes.append(float(np.mean(n[inner]) / n0 - 1.0) if inner.sum() >= 0.1 * len(x)
-                       else float("nan"))
+        bulk = inner.sum() >= 0.1 * len(x)
+        if bulk:
+            share = dual_volume(np.concatenate([x, walls]))[: len(x)]
+            volumes.append(float(np.mean(share[inner]) / l0 ** dim - 1.0))
+            n_ratios.append(float(np.mean(n[inner]) / n0 - 1.0))
+        else:
+            volumes.append(float("nan"))
+            n_ratios.append(float("nan"))
     if volumes:
-        res.volume_last = volumes[-1]
-        res.volume_max = float(np.nanmax(np.abs(volumes))) if np.isfinite(volumes).any() else float("nan")
+        res.volume_last, res.n_ratio_last = volumes[-1], n_ratios[-1]
+        if np.isfinite(volumes).any():
+            res.volume_max = float(np.nanmax(np.abs(volumes)))
+            res.n_ratio_max = float(np.nanmax(np.abs(n_ratios)))
+        else:
+            res.volume_max = res.n_ratio_max = float("nan")
         if abs(volumes[-1]) > volume_tol:  # NaN (no bulk in the last frame) passes, reported
-            fail("volume", frames[-1][0], f"interior mean n/n0 - 1 = {volumes[-1]:+.4f} in the last "
-                                          f"frame (bound {volume_tol:g})")
+            fail("volume", frames[-1][0], f"interior volume per particle / l0^{dim} - 1 = "
+                                          f"{volumes[-1]:+.4f} in the last frame (bound {volume_tol:g})")
     return res
 
 

@@ -101,3 +101,56 @@ def test_a_jittered_bulk_is_judged_and_its_compression_caught(tmp_path):
     assert np.isfinite(a.volume_last) and abs(a.volume_last) < 0.01
     squeezed = planted(out, tmp_path, compressed_bulk)
     assert "volume" in {f["check"] for f in squeezed.failures}, squeezed.failures
+
+
+def _square(dim, side):
+    axes = np.meshgrid(*[np.arange(side, dtype=float)] * dim, indexing="ij")
+    return np.stack([a.ravel() for a in axes], axis=1)
+
+
+def _hexagonal(side):
+    """A 2D hexagonal packing with one particle per unit area (spacing (2/sqrt 3)^(1/2))."""
+    c = np.sqrt(2.0 / np.sqrt(3.0))
+    i, j = np.meshgrid(np.arange(side), np.arange(int(side * 2 / np.sqrt(3))), indexing="ij")
+    return np.stack([(i + 0.5 * (j % 2)).ravel() * c, j.ravel() * c * np.sqrt(3) / 2], axis=1)
+
+
+def _inner(x, margin):
+    lo, hi = x.min(axis=0) + margin, x.max(axis=0) - margin
+    return np.all((x > lo) & (x < hi), axis=1)
+
+
+@pytest.mark.parametrize("arrangement", ["square 2D", "hexagonal 2D", "jittered 0.2 2D", "square 3D",
+                                         "jittered 0.2 3D"])
+def test_the_volume_per_particle_does_not_depend_on_the_arrangement(arrangement):
+    """Unit density in every case (l0 = 1): the bulk's mean Delaunay share is 1 to round-off on
+    a 2D lattice and within 0.1 % on a jittered one or a 3D one (its cocircular points are cut
+    into simplices of unequal shares; over a bulk of 3,375 particles they average out, over 125
+    they were 1.5 % off: the bound needs a bulk, which the oracle asks for)."""
+    from multiphase_mps.audit import dual_volume
+
+    dim = 3 if "3D" in arrangement else 2
+    x = _hexagonal(40) if "hexagonal" in arrangement else _square(dim, 40 if dim == 2 else 25)
+    if "jittered" in arrangement:
+        x = x + np.random.default_rng(3).uniform(-0.2, 0.2, x.shape)
+    share = dual_volume(x)[_inner(x, 4.0)]
+    tol = 1e-9 if dim == 2 and "jittered" not in arrangement else 1e-3
+    assert abs(share.mean() - 1.0) < tol, share.mean()
+
+
+def test_n_reads_a_volume_change_that_is_not_there():
+    """Why the oracle judges the geometric volume: at the same density a hexagonal packing has a
+    number density 1.3 % below the square lattice's n0 (the auditor's weight, re = 2.1 l0), and a
+    lattice jittered by 0.2 l0 0.7 % above it, so n / n0 cannot tell reordering from a change of
+    volume at the 1 % bound."""
+    from multiphase_mps.audit import number_density
+
+    none = np.zeros((0, 2))
+    sq = _square(2, 40)
+    n0 = number_density(sq, none, 2.1)[_inner(sq, 6.0)].mean()
+    hexa = _hexagonal(40)
+    jit = sq + np.random.default_rng(3).uniform(-0.2, 0.2, sq.shape)
+    hex_dev = number_density(hexa, none, 2.1)[_inner(hexa, 6.0)].mean() / n0 - 1.0
+    jit_dev = number_density(jit, none, 2.1)[_inner(jit, 6.0)].mean() / n0 - 1.0
+    assert -0.016 < hex_dev < -0.010, hex_dev
+    assert 0.004 < jit_dev < 0.010, jit_dev

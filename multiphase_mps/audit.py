@@ -99,8 +99,9 @@ def dual_volume(points: np.ndarray) -> np.ndarray:
     The shares sum to the triangulated volume, so the mean share over a bulk (points whose
     simplices all lie inside the material) is its volume per particle whatever the arrangement:
     l0^dim on a square lattice, on a hexagonal packing of the same density and on a jittered
-    lattice alike. Degenerate simplices of a lattice (cocircular points) have zero volume and
-    change nothing."""
+    lattice alike. A 3D lattice's cospherical points are cut into simplices that give its points
+    unequal shares; they average out over a bulk (within 0.1 % over 3,375 points, up to 3 % off over
+    125; ``tests/engine/test_audit.py``)."""
     from math import factorial
 
     from scipy.spatial import Delaunay

@@ -126,7 +126,7 @@ def test_the_volume_per_particle_does_not_depend_on_the_arrangement(arrangement)
     """Unit density in every case (l0 = 1): the bulk's mean Delaunay share is 1 to round-off on
     a 2D lattice and within 0.1 % on a jittered one or a 3D one (its cocircular points are cut
     into simplices of unequal shares; over a bulk of 3,375 particles they average out, over 125
-    they were 1.5 % off: the bound needs a bulk, which the oracle asks for)."""
+    they were up to 3 % off: the bound needs a bulk, which the oracle asks for)."""
     from multiphase_mps.audit import dual_volume
 
     dim = 3 if "3D" in arrangement else 2

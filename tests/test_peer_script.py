@@ -1,0 +1,39 @@
+"""The PySPH comparison script (``benchmarks/pysph_peer.py``): without PySPH it says so and exits
+0 (an optional comparison, never a dependency), and its equal-error interpolation is exact on a
+power law."""
+import importlib.util
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+SCRIPT = Path(__file__).resolve().parent.parent / "benchmarks" / "pysph_peer.py"
+
+
+def _module():
+    spec = importlib.util.spec_from_file_location("pysph_peer", SCRIPT)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_without_pysph_the_script_says_so_and_exits_0(tmp_path):
+    r = subprocess.run([sys.executable, str(SCRIPT), "--pysph-python", str(tmp_path / "no-python"),
+                        "--out", str(tmp_path / "out")], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert "PySPH is not importable" in r.stdout
+    assert not (tmp_path / "out").exists()  # nothing run, nothing written
+
+
+def test_time_at_equal_error_interpolates_the_curve_log_log():
+    """On error = 0.1 (t / 1 s)^-1 the time at error 0.0316 is 3.16 s; outside the errors a code
+    reached there is no answer (no extrapolation)."""
+    mod = _module()
+    rows = [{"status": "completed", "wall_time_s": t, "error": 0.1 / t} for t in (1.0, 10.0, 100.0)]
+    assert mod.time_at_error(rows, 0.1 / math.sqrt(10.0)) == pytest.approx(math.sqrt(10.0), rel=1e-12)
+    assert mod.time_at_error(rows, 0.01) == pytest.approx(10.0, rel=1e-12)
+    assert mod.time_at_error(rows, 0.5) is None and mod.time_at_error(rows, 1e-4) is None
+    failed = rows + [{"status": "failed", "wall_time_s": 1000.0, "error": None}]
+    assert mod.time_at_error(failed, 0.002) == pytest.approx(50.0, rel=1e-12)

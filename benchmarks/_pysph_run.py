@@ -21,6 +21,9 @@ import time
 import numpy as np
 from pysph.examples import dam_break_2d as db
 
+#: neighbours of a square-lattice particle within 2.1 dx, itself excluded (as our n_interior)
+INTERIOR_COUNT = sum(1 for i in range(-2, 3) for j in range(-2, 3) if 0 < i * i + j * j < 2.1 ** 2)
+
 
 class RefinedDamBreak(db.DamBreak2D):
     """The example with h = hdx dx and m = rho dx^2 taken from ``--dx``."""
@@ -54,10 +57,7 @@ class RefinedDamBreak(db.DamBreak2D):
             rows = low[k:k + 256]
             d2 = (x[rows, None] - ax[None, :]) ** 2 + (y[rows, None] - ay[None, :]) ** 2
             counts[k:k + 256] = np.count_nonzero(d2 < reach2, axis=1) - 1
-        # the interior count of a square lattice within 2.1 dx (the particle itself excluded)
-        interior = sum(1 for i in range(-2, 3) for j in range(-2, 3)
-                       if 0 < i * i + j * j < 2.1 ** 2)
-        keep = low[counts >= 0.5 * interior]
+        keep = low[counts >= 0.5 * INTERIOR_COUNT]
         return float(x[keep].max()) if keep.size else float("nan")
 
     def post_step(self, solver):

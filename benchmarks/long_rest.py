@@ -13,7 +13,7 @@ judges the written frames after the settling time:
 - leaked particles (the frame auditor's ``leak`` check) and particles lost (mass error: the
   material particle count of the last frame against the first);
 - volume drift: the interior volume per particle (the auditor's Delaunay shares,
-  :func:`multiphase_mps.audit.dual_volume`) from the first settled frame to the last, against
+  :func:`multiphase_mps.audit.interior_volume`) from the first settled frame to the last, against
   1 %; the interior mean n/n0 drift is recorded beside it (``n_ratio_drift``, not judged: n
   also changes when the packing reorders).
 
@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from multiphase_mps.audit import audit_run, dual_volume, interior, number_density
+from multiphase_mps.audit import audit_run, interior, interior_volume, number_density
 from multiphase_mps.output import json_safe, read_frame, read_pvd
 from multiphase_mps.pile import profile_drift, repose
 
@@ -73,8 +73,7 @@ def volume(s, x, walls) -> tuple[float, float]:
     inner = interior(x, n, n0, 3.0 * l0)  # a resting lattice: n alone marks its surface
     if not inner.any():
         return float("nan"), float("nan")
-    share = dual_volume(np.concatenate([x, walls]))[: len(x)]
-    return float(np.mean(share[inner]) / l0 ** 2 - 1.0), float(np.mean(n[inner]) / n0 - 1.0)
+    return interior_volume(x, walls, inner, l0), float(np.mean(n[inner]) / n0 - 1.0)
 
 
 def judge(run_dir: Path, settle: float, kind: str) -> dict:

@@ -117,6 +117,13 @@ def dual_volume(points: np.ndarray) -> np.ndarray:
     return share
 
 
+def interior_volume(x: np.ndarray, walls: np.ndarray, inner: np.ndarray, l0: float) -> float:
+    """Mean volume per particle of the material particles ``inner`` over l0^dim, less 1
+    (:func:`dual_volume` of the material ``x`` and the wall particles ``walls`` together)."""
+    share = dual_volume(np.concatenate([x, walls]))[: len(x)]
+    return float(np.mean(share[inner]) / l0 ** x.shape[1] - 1.0)
+
+
 def interior(x: np.ndarray, n: np.ndarray, n0: float, reach: float, beta: float = 0.97,
              count: np.ndarray | None = None, count0: float | None = None,
              count_ratio: float = 0.85) -> np.ndarray:
@@ -212,8 +219,7 @@ def audit_run(run_dir: Path, leak_depth: float = 0.25, energy_tol: float = 0.02,
         # a flow in motion has no bulk to speak of (a splash or a thin sheet counts as surface)
         bulk = inner.sum() >= 0.1 * len(x)
         if bulk:
-            share = dual_volume(np.concatenate([x, walls]))[: len(x)]
-            volumes.append(float(np.mean(share[inner]) / l0 ** dim - 1.0))
+            volumes.append(interior_volume(x, walls, inner, l0))
             n_ratios.append(float(np.mean(n[inner]) / n0 - 1.0))
         else:
             volumes.append(float("nan"))

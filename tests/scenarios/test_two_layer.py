@@ -1,8 +1,8 @@
 """Two fluid layers at rest (multiphase issue): the one variable-density PPE against rho g h.
 
 Default lane, 2D l0 = 1 cm (20 x 10 particles per layer), and one 3D case, 2 s, pressures averaged
-over the last second; the slow lane adds 3D at ratios 2 to 1000. Measured when this test was written (pair stabilisation on, the scenario's default):
-overall RMS 1.0-1.1 % at ratios 2 to 10, 0.9 % at 100 and 1000; with the buoyancy correction
+over the last second; the slow lane adds 3D at ratios 2 to 1000. Measured when the 2D test was
+written (pair stabilisation on, the scenario's default): overall RMS 1.0-1.1 % at ratios 2 to 10, 0.9 % at 100 and 1000; with the buoyancy correction
 (session 6) 0.89, 0.84, 0.90 and 0.90 % at ratios 2, 10, 100 and 1000; the interface stays within
 0.4 mm of its start. Bounds: the issue's 3 % RMS, the interface within l0/2, nothing misplaced.
 """
@@ -20,25 +20,20 @@ def run(**sets):
     return res.metrics
 
 
-@pytest.mark.parametrize("ratio", [2, 4, 10, 100, 1000])
-def test_two_layers_stay_layered_with_piecewise_hydrostatic_pressure(ratio):
-    m = run(density_ratio=ratio)
-    pr = m["pressure"]
-    assert pr["samples"] > 100
-    assert pr["rms_relative"] <= 0.03
-    # the heavy layer, where most of the pressure is, on its own scale too
-    assert pr["layers"]["0"]["rms_relative_to_own_base"] <= 0.03
-    assert abs(m["interface_level"] - m["interface_initial"]) <= 0.5 * 0.01
-    assert m["misplaced_particles"] == 0
-    assert m["particles_outside_tank"] == 0
-
-
 def _assert_layered_and_hydrostatic(m, l0):
     assert m["pressure"]["samples"] > 100
     assert m["pressure"]["rms_relative"] <= 0.03
     assert abs(m["interface_level"] - m["interface_initial"]) <= 0.5 * l0
     assert m["misplaced_particles"] == 0
     assert m["particles_outside_tank"] == 0
+
+
+@pytest.mark.parametrize("ratio", [2, 4, 10, 100, 1000])
+def test_two_layers_stay_layered_with_piecewise_hydrostatic_pressure(ratio):
+    m = run(density_ratio=ratio)
+    _assert_layered_and_hydrostatic(m, 0.01)
+    # the heavy layer, where most of the pressure is, on its own scale too
+    assert m["pressure"]["layers"]["0"]["rms_relative_to_own_base"] <= 0.03
 
 
 def test_two_layers_in_3d_stay_layered_with_piecewise_hydrostatic_pressure():

@@ -174,6 +174,13 @@ class RunParams:
                            choices=("auto", "neumann", "poisson"))
     ppe_reuse: int = param(20, "steps", "most time steps one multigrid hierarchy of the PPE is reused "
                            "(1: rebuilt every step; see multiphase_mps.ppe_reuse)", lo=1, hi=1000)
+    ppe_method: str = param("amg-cg", "", "the PPE solve: amg-cg (CG and the multigrid V-cycle "
+                            "compiled), or amg-cg-scipy (scipy's CG with pyamg's own cycle, the "
+                            "reference path; see multiphase_mps.multigrid)", type=str,
+                            choices=("amg-cg", "amg-cg-scipy"))
+    ppe_smoother_blocks: int = param(1, "", "Gauss-Seidel blocks swept in parallel in the compiled "
+                                     "V-cycle (1: sequential, as pyamg; see multiphase_mps.multigrid)",
+                                     lo=1, hi=64)
     jitter: float = param(0.0, "l0", "random displacement of the initial lattice (max, per axis)",
                           lo=0.0, hi=0.2)
     seed: int = param(0, "", "random seed of the jitter", lo=0, hi=2**31 - 1)

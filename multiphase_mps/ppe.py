@@ -57,9 +57,10 @@ particles' centres, half a spacing below the surface of the particle volume, so 
 pressure is low by about ``rho g l0/2``: an error of ``l0/(2h)`` against ``rho g (h - z)`` with
 ``h`` the top particle plus ``l0/2`` (2.5 % at 20 layers), first order in ``l0``. Multiplied by ``-lambda0 n0 / (2d)`` the
 system ``A p = b`` is symmetric positive definite and is assembled as CSR straight from the neighbour list (columns sorted, diagonal included), then solved
-by CG preconditioned with a Ruge–Stüben algebraic multigrid (pyamg), the fastest pairing measured
-on these machines (``shared/spec/ecosystem.md`` section 3). A sparse direct solve is offered as the
-reference for tests only.
+by CG preconditioned with a Ruge–Stüben algebraic multigrid (hierarchy built by pyamg), the fastest
+pairing measured on these machines (``shared/spec/ecosystem.md`` section 3); the CG loop and the
+V-cycle run compiled (:mod:`~multiphase_mps.multigrid`), scipy's ``cg`` with pyamg's own cycle being
+the reference path. A sparse direct solve is offered as the reference for tests only.
 """
 from __future__ import annotations
 
@@ -72,7 +73,11 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from numba import njit, prange
 
+from .multigrid import VCycle
 from .operators import DUMMY, MATERIAL, WALL, divergence_sum
+
+#: the solve methods (:class:`PressureSolver`)
+METHODS = ("amg-cg", "amg-cg-scipy", "direct")
 
 
 @njit(cache=True)
@@ -290,7 +295,11 @@ class PressureSolver:
     compressibility : float
         Quasi-compressibility alpha [1/Pa] on the diagonal (0 to disable).
     method : str
-        ``"amg-cg"`` (default) or ``"direct"`` (sparse LU, a reference for small tests).
+        ``"amg-cg"`` (default: CG and the V-cycle compiled, :mod:`~multiphase_mps.multigrid`),
+        ``"amg-cg-scipy"`` (the same method through scipy's ``cg`` and pyamg's own cycle, the
+        reference path) or ``"direct"`` (sparse LU, a reference for small tests).
+    smoother_blocks : int
+        Gauss–Seidel blocks of the compiled V-cycle (1: pyamg's sequential smoother).
     walls : str
         ``"neumann"``: a wall row is the Neumann condition, coupled to its material neighbours
         only; ``"poisson"``: the wall row is a Poisson row like a fluid's (Koshizuka et al.
@@ -311,7 +320,9 @@ class PressureSolver:
 
     def __init__(self, lap_coef, grad_coef, n0, gamma=0.01, rtol=1e-8, compressibility=1e-9,
                  method="amg-cg", maxiter=500, walls="neumann", surface="dirichlet", spacing=0.0,
-                 wall_gap_rate=0.0):
+                 wall_gap_rate=0.0, smoother_blocks=1):
+        if method not in METHODS:
+            raise ValueError(f"method must be one of {METHODS}, got {method!r}")
         if walls not in ("neumann", "poisson"):
             raise ValueError(f"walls must be 'neumann' or 'poisson', got {walls!r}")
         if surface not in ("mirror", "dirichlet"):
@@ -327,6 +338,7 @@ class PressureSolver:
         self.rtol = rtol
         self.compressibility = compressibility
         self.method = method
+        self.smoother_blocks = int(smoother_blocks)
         self.maxiter = maxiter
         self.last: PPEResult | None = None
 
@@ -398,18 +410,23 @@ class PressureSolver:
         else:
             if preconditioner is None:
                 ts = time.perf_counter()
-                M = pyamg.ruge_stuben_solver(A, max_coarse=50).aspreconditioner(cycle="V")
+                ml = pyamg.ruge_stuben_solver(A, max_coarse=50)
+                M = VCycle(ml, self.smoother_blocks) if self.method == "amg-cg" else \
+                    ml.aspreconditioner(cycle="V")
                 t_setup = time.perf_counter() - ts
             else:
                 M, t_setup = preconditioner(A, dirichlet[rows])
-            counter = [0]
+            if isinstance(M, VCycle):
+                sol, iterations, _rel, _breakdown = M.cg(A, b, x0, self.rtol, self.maxiter)
+            else:
+                counter = [0]
 
-            def _count(_xk):
-                counter[0] += 1
+                def _count(_xk):
+                    counter[0] += 1
 
-            sol, _info = spla.cg(A, b, x0=x0, rtol=self.rtol, atol=0.0, maxiter=self.maxiter,
-                                 M=M, callback=_count)
-            iterations = counter[0]
+                sol, _info = spla.cg(A, b, x0=x0, rtol=self.rtol, atol=0.0, maxiter=self.maxiter,
+                                     M=M, callback=_count)
+                iterations = counter[0]
         t3 = time.perf_counter()
         bnorm = float(np.linalg.norm(b)) if m else 0.0
         res = float(np.linalg.norm(b - A @ sol)) / bnorm if bnorm > 0 else 0.0

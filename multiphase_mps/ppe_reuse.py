@@ -41,6 +41,8 @@ import numpy as np
 import pyamg
 import scipy.sparse as sp
 
+from .multigrid import VCycle
+
 KEY = "ppe_hierarchy"
 #: cost of one Ruge–Stüben setup in V-cycle-preconditioned CG iterations, measured on the dam
 #: break (2D, 2 cores): 37 ms against 3.0 ms per iteration at 23.6k particles, 9.4 ms against
@@ -62,14 +64,22 @@ class HierarchyReuse:
         Most steps one hierarchy serves (1: rebuild every step, the plain method).
     setup_cost : float
         Cost of a setup in CG iterations (the module docstring).
+    compiled : bool
+        Hand out the hierarchy as a compiled :class:`~multiphase_mps.multigrid.VCycle` (the
+        default) or as pyamg's own V-cycle operator for scipy's ``cg`` (the reference path).
+    smoother_blocks : int
+        Gauss–Seidel blocks of the compiled cycle (:mod:`~multiphase_mps.multigrid`).
     """
 
-    def __init__(self, max_steps: int = 20, setup_cost: float = SETUP_COST):
+    def __init__(self, max_steps: int = 20, setup_cost: float = SETUP_COST, compiled: bool = True,
+                 smoother_blocks: int = 1):
         if max_steps < 1:
             raise ValueError("max_steps must be at least 1")
         self.max_steps = int(max_steps)
         self.setup_cost = float(setup_cost)
-        self._ml = None
+        self.compiled = bool(compiled)
+        self.smoother_blocks = int(smoother_blocks)
+        self._M = None
         self._token = None
         #: hierarchies built in this process (reported in the summary)
         self.builds = 0
@@ -87,7 +97,8 @@ class HierarchyReuse:
         return newest > (self.setup_cost + h["excess"]) / h["solves"]
 
     def preconditioner(self, A, dirichlet, state, rebuild: bool):
-        """Return (M, seconds): the V-cycle preconditioner for ``A``, new or reused.
+        """Return (M, seconds): the V-cycle preconditioner for ``A``, new or reused (a
+        :class:`~multiphase_mps.multigrid.VCycle`, or with ``compiled=False`` pyamg's operator).
 
         ``dirichlet`` flags the unknowns that are free-surface (``p = 0``) rows now. A particle
         that was a surface row when the hierarchy was built and is an interior one now forces a
@@ -109,15 +120,21 @@ class HierarchyReuse:
             state.extra[KEY] = {"token": token, "step": state.step, "particles": state.n,
                                 "unknowns": int(A.shape[0]), "solves": 0, "first_iterations": 0,
                                 "last_iterations": 0, "excess": 0}
-            self._ml, self._token = _setup(A), token
+            self._M, self._token = self._build(A), token
             self.builds += 1
         else:
             if self._token != h["token"]:
                 # resumed, or a failed step rolled back: the state's matrix, not ours
                 A0 = sp.csr_matrix(tuple(state.store[f"{KEY}.{name}"] for name in _ARRAYS),
                                    shape=A.shape)
-                self._ml, self._token = _setup(A0), h["token"]
-        return self._ml.aspreconditioner(cycle="V"), time.perf_counter() - t0
+                self._M, self._token = self._build(A0), h["token"]
+        return self._M, time.perf_counter() - t0
+
+    def _build(self, A):
+        """The preconditioner of a new hierarchy for ``A``, in the form :meth:`preconditioner`
+        hands out."""
+        ml = _setup(A)
+        return VCycle(ml, self.smoother_blocks) if self.compiled else ml.aspreconditioner(cycle="V")
 
     @staticmethod
     def record(state, iterations: int) -> None:

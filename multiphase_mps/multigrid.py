@@ -1,0 +1,290 @@
+"""The PPE's preconditioned conjugate gradient and its multigrid V-cycle, in one numba call.
+
+The Ruge–Stüben hierarchy is built by pyamg (strength graph, C/F splitting, classical
+interpolation, Galerkin coarse operators ``A_{l+1} = R_l A_l P_l`` with ``R_l = P_l^T``); what
+this module replaces is the *cycle* and the Krylov loop around it. Through scipy's ``cg`` and
+pyamg's ``aspreconditioner`` each CG iteration costs, besides its own product ``A p``, two more
+fine-level products that only measure a residual nobody reads (pyamg's ``solve`` computes
+``||b - A x||`` before and after its single cycle), and about thirty Python-level calls. Here the
+hierarchy's CSR arrays are concatenated once per build and the whole solve, CG and V-cycles, is
+one compiled function.
+
+The V-cycle is pyamg's (``cycle="V"``, the ``ruge_stuben_solver`` defaults): on each level a
+symmetric Gauss–Seidel pre-smoothing sweep pair (forward, then backward), the residual restricted
+by ``R``, the coarse correction prolonged by ``P``, the same sweep pair after; on the coarsest
+level the pseudo-inverse of its dense matrix (pyamg's ``"pinv"``). With ``blocks=1`` it is pyamg's
+cycle to round-off (``tests/engine/test_multigrid.py``).
+
+Threads. Gauss–Seidel is sequential; with ``blocks > 1`` each level's rows are split into that
+many contiguous blocks swept in parallel, each block reading the other blocks' values from
+before the sweep (the hybrid Gauss–Seidel of hypre, Baker et al. 2011, "Multigrid smoothers for
+ultraparallel computing", SIAM J. Sci. Comput. 33(5)). A block's forward sweep is
+``x <- x + (D + L_b)^{-1} (b - A x)`` with ``L_b`` the strictly lower part *inside* the blocks;
+the backward sweep uses its transpose, so the sweep pair and with it the V-cycle stay symmetric,
+as CG needs, and the smoother converges because ``D - A_off`` (the diagonal less the couplings
+between blocks) is diagonally dominant for the PPE matrix. The engine keeps the particles
+cell-sorted at every hierarchy build, so contiguous rows are contiguous in space and few
+couplings cross a block boundary. The block count is fixed (not the thread count), so the
+result does not depend on how many threads run it; the dot products are summed the same way
+(fixed chunks, added in order).
+
+CG: Hestenes–Stiefel with the preconditioner ``z = M r`` (one V-cycle from ``z = 0``), stopping
+when the recursive residual ``||r|| <= rtol ||b||``, as scipy's ``cg`` with ``atol = 0``; an
+iteration is one product ``A p``, counted as scipy's callback counts them.
+"""
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg as sla
+from numba import njit, prange
+
+#: chunks of a dot product (summed in this fixed order, whatever the thread count)
+_DOT_CHUNKS = 16
+#: rows per Gauss–Seidel block at least: below this a level is swept by one block (the cost of a
+#: parallel region exceeds the sweep, and the coarse levels keep pyamg's sequential smoother)
+MIN_BLOCK_ROWS = 2048
+
+
+@njit(cache=True, parallel=True)
+def _dot(a, b):
+    n = a.shape[0]
+    part = np.zeros(_DOT_CHUNKS)
+    chunk = (n + _DOT_CHUNKS - 1) // _DOT_CHUNKS
+    for c in prange(_DOT_CHUNKS):
+        s = 0.0
+        for i in range(c * chunk, min(n, (c + 1) * chunk)):
+            s += a[i] * b[i]
+        part[c] = s
+    total = 0.0
+    for c in range(_DOT_CHUNKS):
+        total += part[c]
+    return total
+
+
+@njit(cache=True, parallel=True)
+def _residual(ptr, idx, val, po, zo, x, b, vo, n, r, ro):
+    """r[ro:ro+n] = b - A x for the level whose arrays start at (po, zo, vo)."""
+    for i in prange(n):
+        s = b[vo + i]
+        z0 = zo + ptr[po + i]
+        for k in range(z0, zo + ptr[po + i + 1]):
+            s -= val[k] * x[vo + idx[k]]
+        r[ro + i] = s
+
+
+@njit(cache=True, parallel=True)
+def _matvec(ptr, idx, val, po, zo, src, so, n, dst, do, accumulate):
+    """dst[do:do+n] (+)= M src[so:] for an n-row CSR block of the concatenated arrays."""
+    for i in prange(n):
+        s = 0.0
+        z0 = zo + ptr[po + i]
+        for k in range(z0, zo + ptr[po + i + 1]):
+            s += val[k] * src[so + idx[k]]
+        if accumulate:
+            dst[do + i] += s
+        else:
+            dst[do + i] = s
+
+
+@njit(cache=True, parallel=True)
+def _gauss_seidel(ptr, idx, val, po, zo, x, b, vo, n, blocks, backward, x_old):
+    """One Gauss–Seidel sweep over the level's n rows, in ``blocks`` contiguous blocks.
+
+    Inside a block the new values are used as they come; a column in another block reads
+    ``x_old``, the values from before the sweep (with ``blocks = 1`` this is plain Gauss–Seidel).
+    """
+    if blocks > 1:
+        for i in prange(n):
+            x_old[i] = x[vo + i]
+    size = (n + blocks - 1) // blocks
+    for blk in prange(blocks):
+        lo = blk * size
+        hi = min(n, lo + size)
+        for t in range(hi - lo):
+            i = hi - 1 - t if backward else lo + t
+            s = b[vo + i]
+            diag = 0.0
+            z0 = zo + ptr[po + i]
+            for k in range(z0, zo + ptr[po + i + 1]):
+                j = idx[k]
+                if j == i:
+                    diag = val[k]
+                elif lo <= j < hi or blocks == 1:
+                    s -= val[k] * x[vo + j]
+                else:
+                    s -= val[k] * x_old[j]
+            if diag != 0.0:
+                x[vo + i] = s / diag
+
+
+@njit(cache=True)
+def _vcycle(rhs, levels, a_ptr, a_idx, a_val, a_po, a_zo, p_ptr, p_idx, p_val, p_po, p_zo,
+            r_ptr, r_idx, r_val, r_po, r_zo, sizes, vo, blocks, coarse_inv, z, bl, res, x_old):
+    """z = V-cycle(rhs) from z = 0 (pyamg's ``cycle="V"``); ``bl``, ``res``: level work vectors
+    (the concatenation of every level's right-hand side and residual), ``x_old``: sweep scratch."""
+    n0 = sizes[0]
+    for i in range(n0):
+        bl[i] = rhs[i]
+    for i in range(vo[levels]):
+        z[i] = 0.0
+    last = levels - 1
+    # down: smooth, restrict the residual
+    for lv in range(last):
+        n = sizes[lv]
+        for sweep in range(2):
+            _gauss_seidel(a_ptr, a_idx, a_val, a_po[lv], a_zo[lv], z, bl, vo[lv], n, blocks[lv],
+                          sweep == 1, x_old)
+        _residual(a_ptr, a_idx, a_val, a_po[lv], a_zo[lv], z, bl, vo[lv], n, res, vo[lv])
+        _matvec(r_ptr, r_idx, r_val, r_po[lv], r_zo[lv], res, vo[lv], sizes[lv + 1], bl,
+                vo[lv + 1], False)
+    # coarsest: dense pseudo-inverse
+    nc = sizes[last]
+    oc = vo[last]
+    for i in range(nc):
+        s = 0.0
+        for j in range(nc):
+            s += coarse_inv[i, j] * bl[oc + j]
+        z[oc + i] = s
+    # up: prolong the correction, smooth
+    for lv in range(last - 1, -1, -1):
+        n = sizes[lv]
+        _matvec(p_ptr, p_idx, p_val, p_po[lv], p_zo[lv], z, vo[lv + 1], n, z, vo[lv], True)
+        for sweep in range(2):
+            _gauss_seidel(a_ptr, a_idx, a_val, a_po[lv], a_zo[lv], z, bl, vo[lv], n, blocks[lv],
+                          sweep == 1, x_old)
+
+
+@njit(cache=True, parallel=True)
+def _axpy_pair(alpha, p, q, x, r):
+    """x += alpha p; r -= alpha q (the CG update)."""
+    for i in prange(x.shape[0]):
+        x[i] += alpha * p[i]
+        r[i] -= alpha * q[i]
+
+
+@njit(cache=True, parallel=True)
+def _new_direction(z, beta, p):
+    """p = z + beta p over p's length (z may be longer: the hierarchy's work vector)."""
+    for i in prange(p.shape[0]):
+        p[i] = z[i] + beta * p[i]
+
+
+@njit(cache=True)
+def _pcg(ptr, idx, val, b, x, rtol, maxiter, levels, a_ptr, a_idx, a_val, a_po, a_zo, p_ptr,
+         p_idx, p_val, p_po, p_zo, r_ptr, r_idx, r_val, r_po, r_zo, sizes, vo, blocks,
+         coarse_inv, z_all, bl, res, x_old):
+    """CG on ``A x = b`` preconditioned by one V-cycle; ``x`` is the initial guess and the result.
+
+    Returns (iterations, ||r|| / ||b|| of the recursive residual, breakdown flag)."""
+    n = b.shape[0]
+    r = np.empty(n)
+    q = np.empty(n)
+    _residual(ptr, idx, val, 0, 0, x, b, 0, n, r, 0)
+    bnorm = np.sqrt(_dot(b, b))
+    if bnorm == 0.0:
+        bnorm = 1.0
+    tol = rtol * bnorm
+    rnorm = np.sqrt(_dot(r, r))
+    if rnorm <= tol:
+        return 0, rnorm / bnorm, False
+    _vcycle(r, levels, a_ptr, a_idx, a_val, a_po, a_zo, p_ptr, p_idx, p_val, p_po, p_zo, r_ptr,
+            r_idx, r_val, r_po, r_zo, sizes, vo, blocks, coarse_inv, z_all, bl, res, x_old)
+    p = z_all[:n].copy()
+    rz = _dot(r, p)
+    it = 0
+    while it < maxiter:
+        _matvec(ptr, idx, val, 0, 0, p, 0, n, q, 0, False)
+        pq = _dot(p, q)
+        if not (pq > 0.0) or not (rz > 0.0):
+            return it, rnorm / bnorm, True  # lost positive definiteness (or NaN)
+        alpha = rz / pq
+        _axpy_pair(alpha, p, q, x, r)
+        it += 1
+        rnorm = np.sqrt(_dot(r, r))
+        if rnorm <= tol:
+            break
+        _vcycle(r, levels, a_ptr, a_idx, a_val, a_po, a_zo, p_ptr, p_idx, p_val, p_po, p_zo,
+                r_ptr, r_idx, r_val, r_po, r_zo, sizes, vo, blocks, coarse_inv, z_all, bl, res,
+                x_old)
+        rz_new = _dot(r, z_all[:n])
+        beta = rz_new / rz
+        rz = rz_new
+        _new_direction(z_all, beta, p)
+    return it, rnorm / bnorm, False
+
+
+def _concat(mats):
+    """One CSR array triple for several matrices, with each one's offsets into it."""
+    ptr = np.concatenate([m.indptr.astype(np.int64) for m in mats]) if mats else \
+        np.zeros(1, np.int64)
+    idx = np.concatenate([m.indices.astype(np.int64) for m in mats]) if mats else \
+        np.zeros(0, np.int64)
+    val = np.concatenate([m.data.astype(np.float64) for m in mats]) if mats else np.zeros(0)
+    po = np.cumsum([0] + [m.shape[0] + 1 for m in mats]).astype(np.int64)
+    zo = np.cumsum([0] + [m.nnz for m in mats]).astype(np.int64)
+    return ptr, idx, val, po, zo
+
+
+class VCycle:
+    """A pyamg Ruge–Stüben hierarchy as flat arrays, applied by compiled code.
+
+    Parameters
+    ----------
+    ml : pyamg.MultilevelSolver
+        The hierarchy (its matrices are copied, so it may be discarded).
+    parallel_blocks : int
+        Gauss–Seidel blocks on each level with at least ``MIN_BLOCK_ROWS`` rows per block
+        (1: pyamg's sequential smoother everywhere; the module docstring).
+    """
+
+    def __init__(self, ml, parallel_blocks: int = 1):
+        if parallel_blocks < 1:
+            raise ValueError("parallel_blocks must be at least 1")
+        levels = ml.levels
+        for lv in levels[:-1]:
+            for m in (lv.A, lv.P, lv.R):
+                if not m.has_sorted_indices:
+                    m.sort_indices()
+        A = [lv.A.tocsr() for lv in levels]
+        self.levels = len(levels)
+        self.sizes = np.array([a.shape[0] for a in A], dtype=np.int64)
+        self.vo = np.cumsum(np.concatenate([[0], self.sizes])).astype(np.int64)
+        self.a = _concat(A[:-1]) if len(A) > 1 else _concat([])
+        self.p = _concat([lv.P.tocsr() for lv in levels[:-1]])
+        self.r = _concat([lv.R.tocsr() for lv in levels[:-1]])
+        self.blocks = np.array([max(1, min(parallel_blocks, int(s) // MIN_BLOCK_ROWS))
+                                for s in self.sizes], dtype=np.int64)
+        # pyamg's "pinv" coarse solver: the pseudo-inverse of the coarsest matrix, dense
+        self.coarse_inv = np.ascontiguousarray(sla.pinv(A[-1].toarray()))
+        total = int(self.vo[-1])
+        self._z = np.zeros(total)
+        self._bl = np.zeros(total)
+        self._res = np.zeros(total)
+        self._x_old = np.zeros(int(self.sizes[0]))
+        self.shape = (int(self.sizes[0]),) * 2
+
+    def _arrays(self):
+        """The hierarchy's arrays then the work vectors, in :func:`_vcycle`'s order."""
+        return (self.levels, *self.a, *self.p, *self.r, self.sizes, self.vo, self.blocks,
+                self.coarse_inv, self._z, self._bl, self._res, self._x_old)
+
+    def apply(self, rhs: np.ndarray) -> np.ndarray:
+        """One V-cycle from zero on ``rhs`` (the preconditioner ``M rhs``), a new array."""
+        rhs = np.ascontiguousarray(rhs, dtype=np.float64)
+        if self.levels == 1:
+            return self.coarse_inv @ rhs
+        _vcycle(rhs, *self._arrays())
+        return self._z[: self.shape[0]].copy()
+
+    def cg(self, A, b, x0, rtol: float, maxiter: int):
+        """Solve ``A x = b`` from ``x0`` by CG with this preconditioner.
+
+        Returns (x, iterations, recursive relative residual, breakdown)."""
+        x = np.array(x0, dtype=np.float64, copy=True)
+        if self.levels == 1:  # one level: the pseudo-inverse is the solve
+            x = self.coarse_inv @ b
+            return x, 1, 0.0, False
+        it, rel, broke = _pcg(A.indptr.astype(np.int64, copy=False),
+                              A.indices.astype(np.int64, copy=False), A.data, b, x, float(rtol),
+                              int(maxiter), *self._arrays())
+        return x, int(it), float(rel), bool(broke)

@@ -1,0 +1,107 @@
+"""The compiled CG and V-cycle (multiphase_mps.multigrid) against pyamg's cycle under scipy's CG,
+the reference path: the same preconditioner to round-off, a symmetric one with parallel blocks,
+results that do not depend on the thread count, and the same trajectory in a run."""
+import numba
+import numpy as np
+import pyamg
+import pytest
+import scipy.sparse.linalg as spla
+
+from multiphase_mps.multigrid import MIN_BLOCK_ROWS, VCycle
+from multiphase_mps.run import prepare
+
+
+@pytest.fixture(scope="module")
+def dam_break_system():
+    """The PPE system of a collapsing dam break (water column 0.15 m, 70 across, after 20
+    steps): free-surface rows, wall rows, a moving front; 8.7k unknowns."""
+    sim = prepare("dam_break", {"l0": str(0.15 / 70), "end_time": "1"})[2]
+    for _ in range(20):
+        sim.step()
+    a, st = sim.state.arrays, sim.state
+    A, b, _rows = sim.ppe.assemble(a["x"], a["v"], a["n"], a["rho"], a["kind"], a["free_surface"],
+                                   sim.nl_new, st.dt)
+    return A, b
+
+
+def _scipy_cg(A, b, M, rtol=1e-8):
+    count = [0]
+    x, _ = spla.cg(A, b, x0=np.zeros_like(b), rtol=rtol, atol=0.0, maxiter=500, M=M,
+                   callback=lambda _x: count.__setitem__(0, count[0] + 1))
+    return x, count[0]
+
+
+def test_sequential_cycle_is_pyamgs_to_round_off(dam_break_system):
+    A, b = dam_break_system
+    ml = pyamg.ruge_stuben_solver(A, max_coarse=50)
+    assert len(ml.levels) >= 4  # a real hierarchy: the cycle visits several coarse levels
+    vc = VCycle(ml, parallel_blocks=1)
+    z_ref = ml.aspreconditioner(cycle="V") @ b
+    assert np.linalg.norm(vc.apply(b) - z_ref) <= 1e-13 * np.linalg.norm(z_ref)  # measured 2e-16
+    # and CG around it takes scipy's iterations to the same solution
+    x_ref, it_ref = _scipy_cg(A, b, ml.aspreconditioner(cycle="V"))
+    x, it, rel, broke = vc.cg(A, b, np.zeros_like(b), 1e-8, 500)
+    assert not broke and it == it_ref
+    assert np.linalg.norm(b - A @ x) <= 1e-8 * np.linalg.norm(b)
+    assert np.linalg.norm(x - x_ref) <= 1e-10 * np.linalg.norm(x_ref)
+
+
+@pytest.mark.parametrize("blocks", [1, 8])
+def test_preconditioner_is_symmetric_and_cg_converges(dam_break_system, blocks):
+    A, b = dam_break_system
+    ml = pyamg.ruge_stuben_solver(A, max_coarse=50)
+    vc = VCycle(ml, parallel_blocks=blocks)
+    if blocks > 1:  # the fine level really is swept in parallel blocks
+        assert vc.blocks[0] == min(blocks, A.shape[0] // MIN_BLOCK_ROWS) > 1
+    rng = np.random.default_rng(3)
+    u, v = rng.standard_normal(b.size), rng.standard_normal(b.size)
+    # CG needs a symmetric preconditioner: u.Mv = v.Mu to round-off
+    uMv, vMu = u @ vc.apply(v), v @ vc.apply(u)
+    assert abs(uMv - vMu) <= 1e-12 * abs(uMv)
+    assert u @ vc.apply(u) > 0.0  # and positive
+    x, it, _rel, broke = vc.cg(A, b, np.zeros_like(b), 1e-8, 500)
+    assert not broke
+    assert np.linalg.norm(b - A @ x) <= 2e-8 * np.linalg.norm(b)
+    _x_ref, it_ref = _scipy_cg(A, b, ml.aspreconditioner(cycle="V"))
+    # the blocks weaken the smoother only where a coupling crosses a block boundary
+    assert it <= it_ref + 2
+
+
+def test_result_does_not_depend_on_the_thread_count(dam_break_system):
+    A, b = dam_break_system
+    vc = VCycle(pyamg.ruge_stuben_solver(A, max_coarse=50), parallel_blocks=8)
+    threads = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        x1 = vc.cg(A, b, np.zeros_like(b), 1e-8, 500)[0]
+    finally:
+        numba.set_num_threads(threads)
+    x2 = vc.cg(A, b, np.zeros_like(b), 1e-8, 500)[0]
+    assert np.array_equal(x1, x2)
+
+
+def test_a_one_level_hierarchy_is_the_coarse_solve():
+    A = pyamg.gallery.poisson((5, 5), format="csr")  # 25 unknowns: below max_coarse, one level
+    ml = pyamg.ruge_stuben_solver(A, max_coarse=50)
+    assert len(ml.levels) == 1
+    b = np.arange(25.0)
+    x = VCycle(ml).cg(A, b, np.zeros(25), 1e-8, 50)[0]
+    assert np.allclose(A @ x, b, rtol=1e-12, atol=1e-12)
+
+
+def test_a_run_follows_the_reference_path():
+    """A dam break with the compiled solve and with scipy's CG and pyamg's cycle: both stop at
+    rtol 1e-8 from the same iterates, so the trajectories agree to far below a spacing."""
+    runs = {}
+    for method in ("amg-cg", "amg-cg-scipy"):
+        sim = prepare("dam_break", {"l0": str(0.15 / 30), "end_time": "1", "ppe_method": method})[2]
+        for _ in range(40):
+            sim.step()
+        runs[method] = sim
+    fast, ref = runs["amg-cg"], runs["amg-cg-scipy"]
+    assert fast.ppe_iterations == ref.ppe_iterations
+    assert fast.hierarchy.builds == ref.hierarchy.builds
+    af, ar = fast.state.arrays, ref.state.arrays
+    assert np.array_equal(af["id"], ar["id"])
+    assert np.abs(af["x"] - ar["x"]).max() < 1e-9 * fast.l0
+    assert np.abs(af["p"] - ar["p"]).max() < 1e-7 * 1000 * 9.81 * 0.3

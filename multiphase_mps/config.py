@@ -31,10 +31,11 @@ class SolverConfig:
     ppe_reuse : int
         Most time steps one multigrid hierarchy of the PPE serves
         (:class:`~multiphase_mps.ppe_reuse.HierarchyReuse`; 1 rebuilds it every step).
-    ppe_method, ppe_smoother_blocks
+    ppe_method, ppe_smoother, ppe_smoother_blocks
         The solve (``"amg-cg"``: compiled CG and V-cycle; ``"amg-cg-scipy"``: scipy's CG with
-        pyamg's cycle, the reference path; ``"direct"``: sparse LU, small tests) and the
-        Gauss–Seidel blocks of the compiled cycle (:mod:`~multiphase_mps.multigrid`).
+        pyamg's cycle, the reference path; ``"direct"``: sparse LU, small tests), the multigrid
+        smoother and the Gauss–Seidel blocks of the compiled cycle
+        (:mod:`~multiphase_mps.multigrid`).
     ppe_rtol, ppe_gamma, compressibility
         See :class:`~multiphase_mps.ppe.PressureSolver`; ``ppe_gamma`` None picks
         :data:`GAMMA_DEFAULT`, or :data:`GAMMA_AFTER_CORRECTION` in a scene with a term that
@@ -84,6 +85,7 @@ class SolverConfig:
     ppe_reuse: int = 20
     compressibility: float = 1e-9
     ppe_method: str = "amg-cg"
+    ppe_smoother: str = "forward-backward"
     ppe_smoother_blocks: int = 1
     ppe_walls: str = "auto"
     ppe_surface: str = "dirichlet"

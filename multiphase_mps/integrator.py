@@ -156,10 +156,11 @@ class Simulation:
                                   compressibility=config.compressibility, method=config.ppe_method,
                                   walls=config.ppe_walls, surface=config.ppe_surface,
                                   spacing=self.l0, wall_gap_rate=config.ppe_wall_gap_rate,
+                                  smoother=config.ppe_smoother,
                                   smoother_blocks=config.ppe_smoother_blocks)
         self.hierarchy = None if config.ppe_method == "direct" else \
             HierarchyReuse(config.ppe_reuse, compiled=config.ppe_method == "amg-cg",
-                           smoother_blocks=config.ppe_smoother_blocks)
+                           smoother=config.ppe_smoother, smoother_blocks=config.ppe_smoother_blocks)
         self.nl_old = NeighborList(self.lattice.re)
         self.nl_new = NeighborList(self.lattice.re)
         self.timers = StageTimer()

@@ -35,143 +35,185 @@ iteration is one product ``A p``, counted as scipy's callback counts them.
 from __future__ import annotations
 
 import numpy as np
+import pyamg
 import scipy.linalg as sla
 from numba import njit, prange
 
-#: chunks of a dot product (summed in this fixed order, whatever the thread count)
-_DOT_CHUNKS = 16
+#: the smoothers (pyamg's presmoother and postsmoother): "symmetric" is pyamg's default for
+#: ``ruge_stuben_solver``, a forward and a backward sweep on either side of the coarse correction;
+#: "forward-backward" is one forward sweep before and one backward sweep after, half the smoothing
+#: and still a symmetric cycle (the post-smoother is the pre-smoother's adjoint)
+SMOOTHERS = {
+    "symmetric": (("gauss_seidel", {"sweep": "symmetric"}), ("gauss_seidel", {"sweep": "symmetric"})),
+    "forward-backward": (("gauss_seidel", {"sweep": "forward"}), ("gauss_seidel", {"sweep": "backward"})),
+}
 #: rows per Gauss–Seidel block at least: below this a level is swept by one block (the cost of a
 #: parallel region exceeds the sweep, and the coarse levels keep pyamg's sequential smoother)
 MIN_BLOCK_ROWS = 2048
+#: rows from which a product or residual runs on all threads (below, a parallel region costs
+#: more than it saves; the result is the same either way, each row being summed in order)
+PARALLEL_ROWS = 8192
+
+# Column indices are unsigned (uint32) throughout: numba wraps a negative signed index around,
+# which costs a compare and a select per access; with unsigned indices a CSR product ran in half
+# the time (2D 13-point matrix, 22.5k rows: 286 against 558 us) and a Gauss–Seidel sweep as fast
+# as pyamg's C++ (403 against 409 us; 647 with signed indices).
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def _dot(a, b):
-    n = a.shape[0]
-    part = np.zeros(_DOT_CHUNKS)
-    chunk = (n + _DOT_CHUNKS - 1) // _DOT_CHUNKS
-    for c in prange(_DOT_CHUNKS):
-        s = 0.0
-        for i in range(c * chunk, min(n, (c + 1) * chunk)):
-            s += a[i] * b[i]
-        part[c] = s
-    total = 0.0
-    for c in range(_DOT_CHUNKS):
-        total += part[c]
-    return total
+    s = 0.0
+    for i in range(a.shape[0]):
+        s += a[i] * b[i]
+    return s
+
+
+@njit(cache=True, inline="always")
+def _row_product(ptr, idx, val, x, i):
+    s = 0.0
+    for k in range(ptr[i], ptr[i + 1]):
+        s += val[k] * x[idx[k]]
+    return s
 
 
 @njit(cache=True, parallel=True)
-def _residual(ptr, idx, val, po, zo, x, b, vo, n, r, ro):
-    """r[ro:ro+n] = b - A x for the level whose arrays start at (po, zo, vo)."""
-    for i in prange(n):
-        s = b[vo + i]
-        z0 = zo + ptr[po + i]
-        for k in range(z0, zo + ptr[po + i + 1]):
-            s -= val[k] * x[vo + idx[k]]
-        r[ro + i] = s
+def _residual(ptr, idx, val, x, b, r):
+    """r = b - A x (``ptr``, ``idx``, ``val``: the CSR arrays of A)."""
+    n = b.shape[0]
+    if n >= PARALLEL_ROWS:
+        for i in prange(n):
+            r[i] = b[i] - _row_product(ptr, idx, val, x, i)
+    else:
+        for i in range(n):
+            r[i] = b[i] - _row_product(ptr, idx, val, x, i)
 
 
 @njit(cache=True, parallel=True)
-def _matvec(ptr, idx, val, po, zo, src, so, n, dst, do, accumulate):
-    """dst[do:do+n] (+)= M src[so:] for an n-row CSR block of the concatenated arrays."""
-    for i in prange(n):
-        s = 0.0
-        z0 = zo + ptr[po + i]
-        for k in range(z0, zo + ptr[po + i + 1]):
-            s += val[k] * src[so + idx[k]]
-        if accumulate:
-            dst[do + i] += s
+def _matvec(ptr, idx, val, src, dst, accumulate):
+    """dst (+)= M src for the CSR matrix M (``dst`` has its rows)."""
+    n = dst.shape[0]
+    if n >= PARALLEL_ROWS:
+        for i in prange(n):
+            s = _row_product(ptr, idx, val, src, i)
+            dst[i] = dst[i] + s if accumulate else s
+    else:
+        for i in range(n):
+            s = _row_product(ptr, idx, val, src, i)
+            dst[i] = dst[i] + s if accumulate else s
+
+
+@njit(cache=True, inline="always")
+def _relax_row(ptr, idx, val, x, x_old, b, i, lo, hi):
+    """x_i = (b_i - sum_{j != i} a_ij x_j) / a_ii, reading ``x_old`` for columns outside
+    [lo, hi)."""
+    s = b[i]
+    diag = 0.0
+    for k in range(ptr[i], ptr[i + 1]):
+        j = idx[k]
+        if j == i:
+            diag = val[k]
+        elif lo <= j < hi:
+            s -= val[k] * x[j]
         else:
-            dst[do + i] = s
+            s -= val[k] * x_old[j]
+    if diag != 0.0:
+        x[i] = s / diag
 
 
 @njit(cache=True, parallel=True)
-def _gauss_seidel(ptr, idx, val, po, zo, x, b, vo, n, blocks, backward, x_old):
-    """One Gauss–Seidel sweep over the level's n rows, in ``blocks`` contiguous blocks.
+def _gauss_seidel(ptr, idx, val, x, b, blocks, backward, x_old):
+    """One Gauss–Seidel sweep (forward, or ``backward``) in ``blocks`` contiguous blocks.
 
     Inside a block the new values are used as they come; a column in another block reads
-    ``x_old``, the values from before the sweep (with ``blocks = 1`` this is plain Gauss–Seidel).
+    ``x_old``, the values from before the sweep (with ``blocks = 1`` this is plain Gauss–Seidel,
+    pyamg's ``gauss_seidel``).
     """
-    if blocks > 1:
-        for i in prange(n):
-            x_old[i] = x[vo + i]
+    n = b.shape[0]
+    if blocks == 1:
+        for t in range(n):
+            i = n - 1 - t if backward else t
+            s = b[i]
+            diag = 0.0
+            for k in range(ptr[i], ptr[i + 1]):
+                j = idx[k]
+                if j == i:
+                    diag = val[k]
+                else:
+                    s -= val[k] * x[j]
+            if diag != 0.0:
+                x[i] = s / diag
+        return
+    for i in prange(n):
+        x_old[i] = x[i]
     size = (n + blocks - 1) // blocks
     for blk in prange(blocks):
         lo = blk * size
         hi = min(n, lo + size)
         for t in range(hi - lo):
-            i = hi - 1 - t if backward else lo + t
-            s = b[vo + i]
-            diag = 0.0
-            z0 = zo + ptr[po + i]
-            for k in range(z0, zo + ptr[po + i + 1]):
-                j = idx[k]
-                if j == i:
-                    diag = val[k]
-                elif lo <= j < hi or blocks == 1:
-                    s -= val[k] * x[vo + j]
-                else:
-                    s -= val[k] * x_old[j]
-            if diag != 0.0:
-                x[vo + i] = s / diag
+            _relax_row(ptr, idx, val, x, x_old, b, hi - 1 - t if backward else lo + t, lo, hi)
 
 
 @njit(cache=True)
 def _vcycle(rhs, levels, a_ptr, a_idx, a_val, a_po, a_zo, p_ptr, p_idx, p_val, p_po, p_zo,
-            r_ptr, r_idx, r_val, r_po, r_zo, sizes, vo, blocks, coarse_inv, z, bl, res, x_old):
+            r_ptr, r_idx, r_val, r_po, r_zo, sizes, vo, blocks, symmetric, coarse_inv, z, bl, res,
+            x_old):
     """z = V-cycle(rhs) from z = 0 (pyamg's ``cycle="V"``); ``bl``, ``res``: level work vectors
-    (the concatenation of every level's right-hand side and residual), ``x_old``: sweep scratch."""
+    (the concatenation of every level's right-hand side and residual), ``x_old``: sweep scratch.
+    ``symmetric``: a forward and a backward sweep before and after the coarse correction, else
+    one forward sweep before and one backward after (:data:`SMOOTHERS`).
+
+    Level ``l``'s matrices are the slices ``[po[l], po[l+1])`` of the concatenated ``ptr`` arrays
+    (each its own indptr, from 0) and ``[zo[l], zo[l+1])`` of ``idx`` and ``val``; its vectors
+    the slice ``[vo[l], vo[l+1])``.
+    """
     n0 = sizes[0]
-    for i in range(n0):
-        bl[i] = rhs[i]
-    for i in range(vo[levels]):
-        z[i] = 0.0
+    bl[:n0] = rhs
+    z[:] = 0.0
     last = levels - 1
     # down: smooth, restrict the residual
     for lv in range(last):
-        n = sizes[lv]
-        for sweep in range(2):
-            _gauss_seidel(a_ptr, a_idx, a_val, a_po[lv], a_zo[lv], z, bl, vo[lv], n, blocks[lv],
-                          sweep == 1, x_old)
-        _residual(a_ptr, a_idx, a_val, a_po[lv], a_zo[lv], z, bl, vo[lv], n, res, vo[lv])
-        _matvec(r_ptr, r_idx, r_val, r_po[lv], r_zo[lv], res, vo[lv], sizes[lv + 1], bl,
-                vo[lv + 1], False)
+        A = (a_ptr[a_po[lv]:a_po[lv + 1]], a_idx[a_zo[lv]:a_zo[lv + 1]],
+             a_val[a_zo[lv]:a_zo[lv + 1]])
+        R = (r_ptr[r_po[lv]:r_po[lv + 1]], r_idx[r_zo[lv]:r_zo[lv + 1]],
+             r_val[r_zo[lv]:r_zo[lv + 1]])
+        zl, bll, rl = z[vo[lv]:vo[lv + 1]], bl[vo[lv]:vo[lv + 1]], res[vo[lv]:vo[lv + 1]]
+        for sweep in range(2 if symmetric else 1):  # forward (then backward)
+            _gauss_seidel(A[0], A[1], A[2], zl, bll, blocks[lv], sweep == 1, x_old)
+        _residual(A[0], A[1], A[2], zl, bll, rl)
+        _matvec(R[0], R[1], R[2], rl, bl[vo[lv + 1]:vo[lv + 2]], False)
     # coarsest: dense pseudo-inverse
-    nc = sizes[last]
     oc = vo[last]
-    for i in range(nc):
-        s = 0.0
-        for j in range(nc):
-            s += coarse_inv[i, j] * bl[oc + j]
-        z[oc + i] = s
+    z[oc:vo[last + 1]] = coarse_inv @ bl[oc:vo[last + 1]]
     # up: prolong the correction, smooth
     for lv in range(last - 1, -1, -1):
-        n = sizes[lv]
-        _matvec(p_ptr, p_idx, p_val, p_po[lv], p_zo[lv], z, vo[lv + 1], n, z, vo[lv], True)
-        for sweep in range(2):
-            _gauss_seidel(a_ptr, a_idx, a_val, a_po[lv], a_zo[lv], z, bl, vo[lv], n, blocks[lv],
-                          sweep == 1, x_old)
+        A = (a_ptr[a_po[lv]:a_po[lv + 1]], a_idx[a_zo[lv]:a_zo[lv + 1]],
+             a_val[a_zo[lv]:a_zo[lv + 1]])
+        P = (p_ptr[p_po[lv]:p_po[lv + 1]], p_idx[p_zo[lv]:p_zo[lv + 1]],
+             p_val[p_zo[lv]:p_zo[lv + 1]])
+        zl, bll = z[vo[lv]:vo[lv + 1]], bl[vo[lv]:vo[lv + 1]]
+        _matvec(P[0], P[1], P[2], z[vo[lv + 1]:vo[lv + 2]], zl, True)
+        for sweep in range(0 if symmetric else 1, 2):  # (forward, then) backward
+            _gauss_seidel(A[0], A[1], A[2], zl, bll, blocks[lv], sweep == 1, x_old)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def _axpy_pair(alpha, p, q, x, r):
     """x += alpha p; r -= alpha q (the CG update)."""
-    for i in prange(x.shape[0]):
+    for i in range(x.shape[0]):
         x[i] += alpha * p[i]
         r[i] -= alpha * q[i]
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def _new_direction(z, beta, p):
     """p = z + beta p over p's length (z may be longer: the hierarchy's work vector)."""
-    for i in prange(p.shape[0]):
+    for i in range(p.shape[0]):
         p[i] = z[i] + beta * p[i]
 
 
 @njit(cache=True)
 def _pcg(ptr, idx, val, b, x, rtol, maxiter, levels, a_ptr, a_idx, a_val, a_po, a_zo, p_ptr,
-         p_idx, p_val, p_po, p_zo, r_ptr, r_idx, r_val, r_po, r_zo, sizes, vo, blocks,
+         p_idx, p_val, p_po, p_zo, r_ptr, r_idx, r_val, r_po, r_zo, sizes, vo, blocks, symmetric,
          coarse_inv, z_all, bl, res, x_old):
     """CG on ``A x = b`` preconditioned by one V-cycle; ``x`` is the initial guess and the result.
 
@@ -179,7 +221,7 @@ def _pcg(ptr, idx, val, b, x, rtol, maxiter, levels, a_ptr, a_idx, a_val, a_po, 
     n = b.shape[0]
     r = np.empty(n)
     q = np.empty(n)
-    _residual(ptr, idx, val, 0, 0, x, b, 0, n, r, 0)
+    _residual(ptr, idx, val, x, b, r)
     bnorm = np.sqrt(_dot(b, b))
     if bnorm == 0.0:
         bnorm = 1.0
@@ -188,12 +230,13 @@ def _pcg(ptr, idx, val, b, x, rtol, maxiter, levels, a_ptr, a_idx, a_val, a_po, 
     if rnorm <= tol:
         return 0, rnorm / bnorm, False
     _vcycle(r, levels, a_ptr, a_idx, a_val, a_po, a_zo, p_ptr, p_idx, p_val, p_po, p_zo, r_ptr,
-            r_idx, r_val, r_po, r_zo, sizes, vo, blocks, coarse_inv, z_all, bl, res, x_old)
+            r_idx, r_val, r_po, r_zo, sizes, vo, blocks, symmetric, coarse_inv, z_all, bl, res,
+            x_old)
     p = z_all[:n].copy()
     rz = _dot(r, p)
     it = 0
     while it < maxiter:
-        _matvec(ptr, idx, val, 0, 0, p, 0, n, q, 0, False)
+        _matvec(ptr, idx, val, p, q, False)
         pq = _dot(p, q)
         if not (pq > 0.0) or not (rz > 0.0):
             return it, rnorm / bnorm, True  # lost positive definiteness (or NaN)
@@ -204,8 +247,8 @@ def _pcg(ptr, idx, val, b, x, rtol, maxiter, levels, a_ptr, a_idx, a_val, a_po, 
         if rnorm <= tol:
             break
         _vcycle(r, levels, a_ptr, a_idx, a_val, a_po, a_zo, p_ptr, p_idx, p_val, p_po, p_zo,
-                r_ptr, r_idx, r_val, r_po, r_zo, sizes, vo, blocks, coarse_inv, z_all, bl, res,
-                x_old)
+                r_ptr, r_idx, r_val, r_po, r_zo, sizes, vo, blocks, symmetric, coarse_inv, z_all,
+                bl, res, x_old)
         rz_new = _dot(r, z_all[:n])
         beta = rz_new / rz
         rz = rz_new
@@ -217,12 +260,23 @@ def _concat(mats):
     """One CSR array triple for several matrices, with each one's offsets into it."""
     ptr = np.concatenate([m.indptr.astype(np.int64) for m in mats]) if mats else \
         np.zeros(1, np.int64)
-    idx = np.concatenate([m.indices.astype(np.int64) for m in mats]) if mats else \
-        np.zeros(0, np.int64)
+    idx = np.concatenate([m.indices.astype(np.uint32) for m in mats]) if mats else \
+        np.zeros(0, np.uint32)
     val = np.concatenate([m.data.astype(np.float64) for m in mats]) if mats else np.zeros(0)
     po = np.cumsum([0] + [m.shape[0] + 1 for m in mats]).astype(np.int64)
     zo = np.cumsum([0] + [m.nnz for m in mats]).astype(np.int64)
     return ptr, idx, val, po, zo
+
+
+def hierarchy(A, smoother: str = "forward-backward"):
+    """The Ruge–Stüben hierarchy of ``A`` (pyamg, coarsest level at most 50 unknowns) with the
+    named smoother (:data:`SMOOTHERS`)."""
+    if smoother not in SMOOTHERS:
+        raise ValueError(f"smoother must be one of {tuple(SMOOTHERS)}, got {smoother!r}")
+    pre, post = SMOOTHERS[smoother]
+    ml = pyamg.ruge_stuben_solver(A, max_coarse=50, presmoother=pre, postsmoother=post)
+    ml.smoother_name = smoother
+    return ml
 
 
 class VCycle:
@@ -231,7 +285,8 @@ class VCycle:
     Parameters
     ----------
     ml : pyamg.MultilevelSolver
-        The hierarchy (its matrices are copied, so it may be discarded).
+        The hierarchy from :func:`hierarchy` (its matrices are copied, so it may be discarded);
+        its smoother is the cycle's.
     parallel_blocks : int
         Gauss–Seidel blocks on each level with at least ``MIN_BLOCK_ROWS`` rows per block
         (1: pyamg's sequential smoother everywhere; the module docstring).
@@ -240,6 +295,7 @@ class VCycle:
     def __init__(self, ml, parallel_blocks: int = 1):
         if parallel_blocks < 1:
             raise ValueError("parallel_blocks must be at least 1")
+        self.symmetric = getattr(ml, "smoother_name", "symmetric") == "symmetric"
         levels = ml.levels
         for lv in levels[:-1]:
             for m in (lv.A, lv.P, lv.R):
@@ -266,7 +322,7 @@ class VCycle:
     def _arrays(self):
         """The hierarchy's arrays then the work vectors, in :func:`_vcycle`'s order."""
         return (self.levels, *self.a, *self.p, *self.r, self.sizes, self.vo, self.blocks,
-                self.coarse_inv, self._z, self._bl, self._res, self._x_old)
+                self.symmetric, self.coarse_inv, self._z, self._bl, self._res, self._x_old)
 
     def apply(self, rhs: np.ndarray) -> np.ndarray:
         """One V-cycle from zero on ``rhs`` (the preconditioner ``M rhs``), a new array."""
@@ -284,7 +340,9 @@ class VCycle:
         if self.levels == 1:  # one level: the pseudo-inverse is the solve
             x = self.coarse_inv @ b
             return x, 1, 0.0, False
-        it, rel, broke = _pcg(A.indptr.astype(np.int64, copy=False),
-                              A.indices.astype(np.int64, copy=False), A.data, b, x, float(rtol),
-                              int(maxiter), *self._arrays())
+        # scipy keeps signed indices; the non-negative int32 ones read as uint32 unchanged
+        idx = A.indices.view(np.uint32) if A.indices.dtype == np.int32 else \
+            A.indices.astype(np.uint32)
+        it, rel, broke = _pcg(A.indptr.astype(np.int64, copy=False), idx, A.data, b, x,
+                              float(rtol), int(maxiter), *self._arrays())
         return x, int(it), float(rel), bool(broke)

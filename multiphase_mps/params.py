@@ -178,6 +178,11 @@ class RunParams:
                             "compiled), or amg-cg-scipy (scipy's CG with pyamg's own cycle, the "
                             "reference path; see multiphase_mps.multigrid)", type=str,
                             choices=("amg-cg", "amg-cg-scipy"))
+    ppe_smoother: str = param("forward-backward", "", "the multigrid smoother: forward-backward (one "
+                              "Gauss-Seidel sweep before the coarse correction, one backward after) "
+                              "or symmetric (two on each side, pyamg's default; see "
+                              "multiphase_mps.multigrid)", type=str,
+                              choices=("forward-backward", "symmetric"))
     ppe_smoother_blocks: int = param(1, "", "Gauss-Seidel blocks swept in parallel in the compiled "
                                      "V-cycle (1: sequential, as pyamg; see multiphase_mps.multigrid)",
                                      lo=1, hi=64)

@@ -68,12 +68,11 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-import pyamg
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from numba import njit, prange
 
-from .multigrid import VCycle
+from .multigrid import VCycle, hierarchy
 from .operators import DUMMY, MATERIAL, WALL, divergence_sum
 
 #: the solve methods (:class:`PressureSolver`)
@@ -298,8 +297,9 @@ class PressureSolver:
         ``"amg-cg"`` (default: CG and the V-cycle compiled, :mod:`~multiphase_mps.multigrid`),
         ``"amg-cg-scipy"`` (the same method through scipy's ``cg`` and pyamg's own cycle, the
         reference path) or ``"direct"`` (sparse LU, a reference for small tests).
-    smoother_blocks : int
-        Gauss–Seidel blocks of the compiled V-cycle (1: pyamg's sequential smoother).
+    smoother, smoother_blocks
+        The multigrid smoother (:data:`~multiphase_mps.multigrid.SMOOTHERS`) and the Gauss–Seidel
+        blocks of the compiled V-cycle (1: sequential, as pyamg's).
     walls : str
         ``"neumann"``: a wall row is the Neumann condition, coupled to its material neighbours
         only; ``"poisson"``: the wall row is a Poisson row like a fluid's (Koshizuka et al.
@@ -320,7 +320,7 @@ class PressureSolver:
 
     def __init__(self, lap_coef, grad_coef, n0, gamma=0.01, rtol=1e-8, compressibility=1e-9,
                  method="amg-cg", maxiter=500, walls="neumann", surface="dirichlet", spacing=0.0,
-                 wall_gap_rate=0.0, smoother_blocks=1):
+                 wall_gap_rate=0.0, smoother="forward-backward", smoother_blocks=1):
         if method not in METHODS:
             raise ValueError(f"method must be one of {METHODS}, got {method!r}")
         if walls not in ("neumann", "poisson"):
@@ -338,6 +338,7 @@ class PressureSolver:
         self.rtol = rtol
         self.compressibility = compressibility
         self.method = method
+        self.smoother = smoother
         self.smoother_blocks = int(smoother_blocks)
         self.maxiter = maxiter
         self.last: PPEResult | None = None
@@ -410,7 +411,7 @@ class PressureSolver:
         else:
             if preconditioner is None:
                 ts = time.perf_counter()
-                ml = pyamg.ruge_stuben_solver(A, max_coarse=50)
+                ml = hierarchy(A, self.smoother)
                 M = VCycle(ml, self.smoother_blocks) if self.method == "amg-cg" else \
                     ml.aspreconditioner(cycle="V")
                 t_setup = time.perf_counter() - ts

@@ -38,10 +38,9 @@ from __future__ import annotations
 import time
 
 import numpy as np
-import pyamg
 import scipy.sparse as sp
 
-from .multigrid import VCycle
+from .multigrid import VCycle, hierarchy
 
 KEY = "ppe_hierarchy"
 #: cost of one Ruge–Stüben setup in V-cycle-preconditioned CG iterations, measured on the dam
@@ -49,10 +48,6 @@ KEY = "ppe_hierarchy"
 #: 1.0 ms at 5.9k
 SETUP_COST = 10.0
 _ARRAYS = ("data", "indices", "indptr")
-
-
-def _setup(A):
-    return pyamg.ruge_stuben_solver(A, max_coarse=50)
 
 
 class HierarchyReuse:
@@ -67,17 +62,20 @@ class HierarchyReuse:
     compiled : bool
         Hand out the hierarchy as a compiled :class:`~multiphase_mps.multigrid.VCycle` (the
         default) or as pyamg's own V-cycle operator for scipy's ``cg`` (the reference path).
+    smoother : str
+        The multigrid smoother (:data:`~multiphase_mps.multigrid.SMOOTHERS`).
     smoother_blocks : int
         Gauss–Seidel blocks of the compiled cycle (:mod:`~multiphase_mps.multigrid`).
     """
 
     def __init__(self, max_steps: int = 20, setup_cost: float = SETUP_COST, compiled: bool = True,
-                 smoother_blocks: int = 1):
+                 smoother: str = "forward-backward", smoother_blocks: int = 1):
         if max_steps < 1:
             raise ValueError("max_steps must be at least 1")
         self.max_steps = int(max_steps)
         self.setup_cost = float(setup_cost)
         self.compiled = bool(compiled)
+        self.smoother = smoother
         self.smoother_blocks = int(smoother_blocks)
         self._M = None
         self._token = None
@@ -133,7 +131,7 @@ class HierarchyReuse:
     def _build(self, A):
         """The preconditioner of a new hierarchy for ``A``, in the form :meth:`preconditioner`
         hands out."""
-        ml = _setup(A)
+        ml = hierarchy(A, self.smoother)
         return VCycle(ml, self.smoother_blocks) if self.compiled else ml.aspreconditioner(cycle="V")
 
     @staticmethod

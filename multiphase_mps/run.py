@@ -53,6 +53,7 @@ def solver_config(params, unsafe_dt: bool = False) -> SolverConfig:
                         ppe_rtol=params.ppe_rtol, ppe_gamma=params.ppe_gamma,
                         ppe_reuse=params.ppe_reuse, ppe_walls=params.ppe_walls,
                         ppe_method=params.ppe_method,
+                        ppe_smoother=params.ppe_smoother,
                         ppe_smoother_blocks=params.ppe_smoother_blocks,
                         ds_distance=params.ds_distance,
                         buoyancy_correction=params.buoyancy_correction)

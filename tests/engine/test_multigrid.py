@@ -7,7 +7,7 @@ import pyamg
 import pytest
 import scipy.sparse.linalg as spla
 
-from multiphase_mps.multigrid import MIN_BLOCK_ROWS, VCycle
+from multiphase_mps.multigrid import MIN_BLOCK_ROWS, SMOOTHERS, VCycle, hierarchy
 from multiphase_mps.run import prepare
 
 
@@ -31,9 +31,10 @@ def _scipy_cg(A, b, M, rtol=1e-8):
     return x, count[0]
 
 
-def test_sequential_cycle_is_pyamgs_to_round_off(dam_break_system):
+@pytest.mark.parametrize("smoother", list(SMOOTHERS))
+def test_sequential_cycle_is_pyamgs_to_round_off(dam_break_system, smoother):
     A, b = dam_break_system
-    ml = pyamg.ruge_stuben_solver(A, max_coarse=50)
+    ml = hierarchy(A, smoother)
     assert len(ml.levels) >= 4  # a real hierarchy: the cycle visits several coarse levels
     vc = VCycle(ml, parallel_blocks=1)
     z_ref = ml.aspreconditioner(cycle="V") @ b
@@ -46,10 +47,11 @@ def test_sequential_cycle_is_pyamgs_to_round_off(dam_break_system):
     assert np.linalg.norm(x - x_ref) <= 1e-10 * np.linalg.norm(x_ref)
 
 
+@pytest.mark.parametrize("smoother", list(SMOOTHERS))
 @pytest.mark.parametrize("blocks", [1, 8])
-def test_preconditioner_is_symmetric_and_cg_converges(dam_break_system, blocks):
+def test_preconditioner_is_symmetric_and_cg_converges(dam_break_system, blocks, smoother):
     A, b = dam_break_system
-    ml = pyamg.ruge_stuben_solver(A, max_coarse=50)
+    ml = hierarchy(A, smoother)
     vc = VCycle(ml, parallel_blocks=blocks)
     if blocks > 1:  # the fine level really is swept in parallel blocks
         assert vc.blocks[0] == min(blocks, A.shape[0] // MIN_BLOCK_ROWS) > 1
@@ -69,7 +71,7 @@ def test_preconditioner_is_symmetric_and_cg_converges(dam_break_system, blocks):
 
 def test_result_does_not_depend_on_the_thread_count(dam_break_system):
     A, b = dam_break_system
-    vc = VCycle(pyamg.ruge_stuben_solver(A, max_coarse=50), parallel_blocks=8)
+    vc = VCycle(hierarchy(A), parallel_blocks=8)
     threads = numba.get_num_threads()
     try:
         numba.set_num_threads(1)
@@ -82,7 +84,7 @@ def test_result_does_not_depend_on_the_thread_count(dam_break_system):
 
 def test_a_one_level_hierarchy_is_the_coarse_solve():
     A = pyamg.gallery.poisson((5, 5), format="csr")  # 25 unknowns: below max_coarse, one level
-    ml = pyamg.ruge_stuben_solver(A, max_coarse=50)
+    ml = hierarchy(A)
     assert len(ml.levels) == 1
     b = np.arange(25.0)
     x = VCycle(ml).cg(A, b, np.zeros(25), 1e-8, 50)[0]

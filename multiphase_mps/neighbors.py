@@ -50,7 +50,7 @@ def _counting_sort(cid, ntotal):
     for c in range(ntotal):
         cell_start[c + 1] += cell_start[c]
     fill = cell_start[:-1].copy()
-    order = np.empty(n, dtype=np.int64)
+    order = np.empty(n, dtype=np.uint32)  # unsigned: see _gather_pairs
     for i in range(n):
         c = cid[i]
         order[fill[c]] = i
@@ -70,40 +70,47 @@ def _gather_pairs(x, origin, inv_h, ncell, order, cell_start, re2, kmax, row_j, 
     by index, into its own slot ``[i kmax, (i+1) kmax)`` of the scratch rows, and their number
     into ``count[i]`` (counted past ``kmax`` too, so that an overflow is measured, not lost).
 
-    Cell ids are row-major with the first axis most significant, as in :func:`_cell_ids`.
+    Cell ids are row-major with the first axis most significant, as in :func:`_cell_ids`, so the
+    three cells along the last axis are consecutive ids and their particles one run of ``order``:
+    3^(d-1) runs per particle instead of 3^d cells. ``order`` is unsigned (uint32): numba wraps a
+    negative signed index around, a compare and a select on every ``x[j]`` read.
     """
     n, dim = x.shape
     nx, ny = ncell[0], ncell[1]
     nz = ncell[2] if dim == 3 else 1
+    nlast = ncell[dim - 1]
     for i in prange(n):
         ix = _clamp_cell(x[i, 0], origin[0], inv_h, nx)
         iy = _clamp_cell(x[i, 1], origin[1], inv_h, ny)
         iz = _clamp_cell(x[i, 2], origin[2], inv_h, nz) if dim == 3 else 0
+        ilast = iz if dim == 3 else iy
+        lo_last, hi_last = max(ilast - 1, 0), min(ilast + 1, nlast - 1)
         base = i * kmax
         m = 0
         for a in range(max(ix - 1, 0), min(ix + 2, nx)):
-            for b in range(max(iy - 1, 0), min(iy + 2, ny)):
-                for c in range(max(iz - 1, 0), min(iz + 2, nz)):
-                    cell = (a * ny + b) * nz + c
-                    for q in range(cell_start[cell], cell_start[cell + 1]):
-                        j = order[q]
-                        if j == i:
-                            continue
-                        r2 = 0.0
-                        for ax in range(dim):
-                            d = x[j, ax] - x[i, ax]
-                            r2 += d * d
-                        if r2 < re2:
-                            if m < kmax:
-                                # insertion into the sorted row (rows are short, nearly sorted)
-                                p = m
-                                while p > 0 and row_j[base + p - 1] > j:
-                                    row_j[base + p] = row_j[base + p - 1]
-                                    row_w[base + p] = row_w[base + p - 1]
-                                    p -= 1
-                                row_j[base + p] = j
-                                row_w[base + p] = weight_r2(r2, re2)
-                            m += 1
+            b_lo, b_hi = (max(iy - 1, 0), min(iy + 2, ny)) if dim == 3 else (0, 1)
+            for b in range(b_lo, b_hi):
+                # the run of cells (a, [b,] lo_last..hi_last): consecutive ids
+                row = (a * ny + b) * nz if dim == 3 else a * ny
+                for q in range(cell_start[row + lo_last], cell_start[row + hi_last + 1]):
+                    j = order[q]
+                    if j == i:
+                        continue
+                    r2 = 0.0
+                    for ax in range(dim):
+                        d = x[j, ax] - x[i, ax]
+                        r2 += d * d
+                    if r2 < re2:
+                        if m < kmax:
+                            # insertion into the sorted row (rows are short, nearly sorted)
+                            p = m
+                            while p > 0 and row_j[base + p - 1] > j:
+                                row_j[base + p] = row_j[base + p - 1]
+                                row_w[base + p] = row_w[base + p - 1]
+                                p -= 1
+                            row_j[base + p] = j
+                            row_w[base + p] = weight_r2(r2, re2)
+                        m += 1
         count[i] = m
 
 
@@ -117,9 +124,26 @@ def _compact(start, kmax, row_j, row_w, nbr, w):
             w[s + k] = row_w[base + k]
 
 
+@njit(cache=True)
+def _bounds(x):
+    """Per-axis minimum and maximum of the positions (one pass; numpy's ``min(axis=0)`` over an
+    (N, d) array took 1.8 ms at 23.6k particles)."""
+    n, dim = x.shape
+    lo = np.full(dim, np.inf)
+    hi = np.full(dim, -np.inf)
+    for i in range(n):
+        for ax in range(dim):
+            v = x[i, ax]
+            if v < lo[ax]:
+                lo[ax] = v
+            if v > hi[ax]:
+                hi[ax] = v
+    return lo, hi
+
+
 def _grid(x: np.ndarray, h: float):
-    lo = x.min(axis=0) - 1e-9 * h
-    hi = x.max(axis=0)
+    lo, hi = _bounds(x) if x.shape[0] else (np.zeros(x.shape[1]), np.zeros(x.shape[1]))
+    lo = lo - 1e-9 * h
     ncell = np.maximum(((hi - lo) / h).astype(np.int64) + 1, 1)
     return lo, ncell
 
@@ -129,7 +153,7 @@ def cell_sort_permutation(x: np.ndarray, re: float) -> np.ndarray:
     lo, ncell = _grid(x, re)
     cid = _cell_ids(x, lo, 1.0 / re, ncell)
     order, _ = _counting_sort(cid, int(np.prod(ncell)))
-    return order
+    return order.astype(np.int64)
 
 
 class NeighborList:
@@ -138,7 +162,7 @@ class NeighborList:
     Attributes
     ----------
     start : (N+1,) int64
-    j : (capacity,) int32, valid up to ``start[N]``
+    j : (capacity,) uint32, valid up to ``start[N]`` (unsigned: see :func:`_gather_pairs`)
     w : (capacity,) float64 kernel weights of the pairs
     count : (N,) int64 neighbours of each particle
     regrowths : int
@@ -149,14 +173,14 @@ class NeighborList:
         self.re = float(re)
         self.re2 = self.re * self.re
         self.capacity = int(capacity)
-        self.j = np.empty(self.capacity, dtype=np.int32)
+        self.j = np.empty(self.capacity, dtype=np.uint32)
         self.w = np.empty(self.capacity, dtype=np.float64)
         self.start = np.zeros(1, dtype=np.int64)
         self.count = np.zeros(0, dtype=np.int64)
         self.regrowths = 0
         #: scratch rows of a fixed width, one per particle, filled in one pass and then packed
         self.row_width = 0
-        self._row_j = np.empty(0, dtype=np.int32)
+        self._row_j = np.empty(0, dtype=np.uint32)
         self._row_w = np.empty(0, dtype=np.float64)
 
     @property
@@ -177,7 +201,7 @@ class NeighborList:
             self.row_width = 24 if dim == 2 else 72  # about twice the lattice's neighbours
         while True:
             if self._row_j.shape[0] < n * self.row_width:
-                self._row_j = np.empty(n * self.row_width, dtype=np.int32)
+                self._row_j = np.empty(n * self.row_width, dtype=np.uint32)
                 self._row_w = np.empty(n * self.row_width, dtype=np.float64)
             _gather_pairs(x, lo, inv_h, ncell, order, cell_start, self.re2, self.row_width,
                           self._row_j, self._row_w, self.count)
@@ -190,7 +214,7 @@ class NeighborList:
         total = int(self.start[-1])
         if total > self.capacity:
             self.capacity = int(total * 1.25) + 64
-            self.j = np.empty(self.capacity, dtype=np.int32)
+            self.j = np.empty(self.capacity, dtype=np.uint32)
             self.w = np.empty(self.capacity, dtype=np.float64)
             self.regrowths += 1
         _compact(self.start, self.row_width, self._row_j, self._row_w, self.j, self.w)

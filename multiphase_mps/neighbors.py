@@ -23,6 +23,10 @@ from numba import njit, prange
 from .kernel import weight_r2
 
 
+#: cells of side re / CELL_REACH, searched CELL_REACH cells around a particle's (see _gather_pairs)
+CELL_REACH = 2
+
+
 @njit(cache=True)
 def _cell_ids(x, origin, inv_h, ncell):
     n, dim = x.shape
@@ -65,15 +69,19 @@ def _clamp_cell(xi, origin, inv_h, ncell):
 
 
 @njit(cache=True, parallel=True)
-def _gather_pairs(x, origin, inv_h, ncell, order, cell_start, re2, kmax, row_j, row_w, count):
-    """One pass over the 3^d cells around each particle: its neighbours within ``re``, sorted
-    by index, into its own slot ``[i kmax, (i+1) kmax)`` of the scratch rows, and their number
-    into ``count[i]`` (counted past ``kmax`` too, so that an overflow is measured, not lost).
+def _gather_pairs(x, origin, inv_h, ncell, reach, order, cell_start, re2, kmax, row_j, row_w,
+                  count):
+    """One pass over the cells within ``reach`` cells of each particle's (cells of side
+    ``re / reach``): its neighbours within ``re``, sorted by index, into its own slot
+    ``[i kmax, (i+1) kmax)`` of the scratch rows, and their number into ``count[i]`` (counted past
+    ``kmax`` too, so that an overflow is measured, not lost).
 
     Cell ids are row-major with the first axis most significant, as in :func:`_cell_ids`, so the
-    three cells along the last axis are consecutive ids and their particles one run of ``order``:
-    3^(d-1) runs per particle instead of 3^d cells. ``order`` is unsigned (uint32): numba wraps a
-    negative signed index around, a compare and a select on every ``x[j]`` read.
+    ``2 reach + 1`` cells along the last axis are consecutive ids and their particles one run of
+    ``order``: ``(2 reach + 1)^(d-1)`` runs per particle. Cells of half the radius (reach 2)
+    search a cube of side 2.5 re instead of 3 re: 0.58 times the candidates in 3D, 0.69 in 2D.
+    ``order`` is unsigned (uint32): numba wraps a negative signed index around, a compare and a
+    select on every ``x[j]`` read.
     """
     n, dim = x.shape
     nx, ny = ncell[0], ncell[1]
@@ -84,11 +92,11 @@ def _gather_pairs(x, origin, inv_h, ncell, order, cell_start, re2, kmax, row_j, 
         iy = _clamp_cell(x[i, 1], origin[1], inv_h, ny)
         iz = _clamp_cell(x[i, 2], origin[2], inv_h, nz) if dim == 3 else 0
         ilast = iz if dim == 3 else iy
-        lo_last, hi_last = max(ilast - 1, 0), min(ilast + 1, nlast - 1)
+        lo_last, hi_last = max(ilast - reach, 0), min(ilast + reach, nlast - 1)
         base = i * kmax
         m = 0
-        for a in range(max(ix - 1, 0), min(ix + 2, nx)):
-            b_lo, b_hi = (max(iy - 1, 0), min(iy + 2, ny)) if dim == 3 else (0, 1)
+        for a in range(max(ix - reach, 0), min(ix + reach + 1, nx)):
+            b_lo, b_hi = (max(iy - reach, 0), min(iy + reach + 1, ny)) if dim == 3 else (0, 1)
             for b in range(b_lo, b_hi):
                 # the run of cells (a, [b,] lo_last..hi_last): consecutive ids
                 row = (a * ny + b) * nz if dim == 3 else a * ny
@@ -189,7 +197,7 @@ class NeighborList:
 
     def build(self, x: np.ndarray) -> None:
         n, dim = x.shape
-        h = self.re * (1.0 + 1e-12)
+        h = self.re * (1.0 + 1e-12) / CELL_REACH
         lo, ncell = _grid(x, h)
         inv_h = 1.0 / h
         cid = _cell_ids(x, lo, inv_h, ncell)
@@ -203,8 +211,8 @@ class NeighborList:
             if self._row_j.shape[0] < n * self.row_width:
                 self._row_j = np.empty(n * self.row_width, dtype=np.uint32)
                 self._row_w = np.empty(n * self.row_width, dtype=np.float64)
-            _gather_pairs(x, lo, inv_h, ncell, order, cell_start, self.re2, self.row_width,
-                          self._row_j, self._row_w, self.count)
+            _gather_pairs(x, lo, inv_h, ncell, CELL_REACH, order, cell_start, self.re2,
+                          self.row_width, self._row_j, self._row_w, self.count)
             widest = int(self.count.max()) if n else 0
             if widest <= self.row_width:
                 break

@@ -9,24 +9,28 @@ fine-level products that only measure a residual nobody reads (pyamg's ``solve``
 hierarchy's CSR arrays are concatenated once per build and the whole solve, CG and V-cycles, is
 one compiled function.
 
-The V-cycle is pyamg's (``cycle="V"``, the ``ruge_stuben_solver`` defaults): on each level a
-symmetric Gauss–Seidel pre-smoothing sweep pair (forward, then backward), the residual restricted
-by ``R``, the coarse correction prolonged by ``P``, the same sweep pair after; on the coarsest
-level the pseudo-inverse of its dense matrix (pyamg's ``"pinv"``). With ``blocks=1`` it is pyamg's
-cycle to round-off (``tests/engine/test_multigrid.py``).
+The V-cycle is pyamg's (``cycle="V"``): on each level a pre-smoothing by Gauss–Seidel, the
+residual restricted by ``R``, the coarse correction prolonged by ``P``, a post-smoothing; on the
+coarsest level the pseudo-inverse of its dense matrix (pyamg's ``"pinv"``). The smoothing is one
+of :data:`SMOOTHERS`: by default one forward sweep before and one backward sweep after, half of
+pyamg's ``ruge_stuben_solver`` default (a forward-backward pair on each side); on the dam break
+that costs one more CG iteration per solve and less time (README, Speed). With ``blocks=1``
+the cycle is pyamg's with the same smoother to round-off (``tests/engine/test_multigrid.py``).
 
 Threads. Gauss–Seidel is sequential; with ``blocks > 1`` each level's rows are split into that
 many contiguous blocks swept in parallel, each block reading the other blocks' values from
 before the sweep (the hybrid Gauss–Seidel of hypre, Baker et al. 2011, "Multigrid smoothers for
 ultraparallel computing", SIAM J. Sci. Comput. 33(5)). A block's forward sweep is
 ``x <- x + (D + L_b)^{-1} (b - A x)`` with ``L_b`` the strictly lower part *inside* the blocks;
-the backward sweep uses its transpose, so the sweep pair and with it the V-cycle stay symmetric,
-as CG needs, and the smoother converges because ``D - A_off`` (the diagonal less the couplings
-between blocks) is diagonally dominant for the PPE matrix. The engine keeps the particles
-cell-sorted at every hierarchy build, so contiguous rows are contiguous in space and few
-couplings cross a block boundary. The block count is fixed (not the thread count), so the
-result does not depend on how many threads run it; the dot products are summed the same way
-(fixed chunks, added in order).
+the backward sweep uses its transpose, so the cycle stays symmetric, as CG needs, and the
+smoother converges because ``D - A_off`` (the diagonal less the couplings between blocks) is
+diagonally dominant for the PPE matrix. The engine keeps the particles cell-sorted at every
+hierarchy build, so contiguous rows are contiguous in space and few couplings cross a block
+boundary. The block count is fixed (not the thread count), so the result does not depend on how
+many threads run it. Measured on 2 cores, eight blocks were slower than one (README, Speed): a
+parallel region costs more than half a sweep saves, so one block is the default. For the same
+reason only the fine levels' products and residuals run in parallel (``PARALLEL_ROWS``), and the
+dot products and vector updates of CG are sequential.
 
 CG: Hestenes–Stiefel with the preconditioner ``z = M r`` (one V-cycle from ``z = 0``), stopping
 when the recursive residual ``||r|| <= rtol ||b||``, as scipy's ``cg`` with ``atol = 0``; an

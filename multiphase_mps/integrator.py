@@ -67,6 +67,41 @@ def _kinetic_energy(dest, inv_mass, v):
     return s
 
 
+@njit(cache=True)
+def _predict(dest, gravity, dt, acc, v, x):
+    """Step 2 on the material particles ``dest``: ``a += g``, ``u* = u^n + dt a``,
+    ``x* = x^n + dt u*`` (method.md section 2; in place). Sequential: at 20k particles a parallel
+    region costs more than the loop, which replaced numpy's gathers and scatters of the same
+    arithmetic (3 to 4 ms per step at 23.6k particles, the "predict" stage)."""
+    dim = x.shape[1]
+    for q in range(dest.shape[0]):
+        i = dest[q]
+        for ax in range(dim):
+            acc[i, ax] += gravity[ax]
+            v[i, ax] += dt * acc[i, ax]
+            x[i, ax] += dt * v[i, ax]
+
+
+@njit(cache=True)
+def _add_scaled(dest, target, rate, dt):
+    """``target[i] += dt rate[i]`` for the particles ``dest`` (in place; see :func:`_predict`)."""
+    dim = target.shape[1]
+    for q in range(dest.shape[0]):
+        i = dest[q]
+        for ax in range(dim):
+            target[i, ax] += dt * rate[i, ax]
+
+
+@njit(cache=True)
+def _advance(dest, x_n, v, dt, x):
+    """Step 5's positions ``x^{n+1} = x^n + dt u^{n+1}`` of the particles ``dest`` (in place)."""
+    dim = x.shape[1]
+    for q in range(dest.shape[0]):
+        i = dest[q]
+        for ax in range(dim):
+            x[i, ax] = x_n[i, ax] + dt * v[i, ax]
+
+
 @njit(cache=True, parallel=True)
 def _wall_density(kind, mat, rho, start, nbr, out):
     """Density of each wall particle: the mean of its material neighbours' (unchanged if none).
@@ -338,9 +373,7 @@ class Simulation:
                 st.ledger["buoyancy"] = st.ledger.get("buoyancy", 0.0) + \
                     _kinetic_work(mat_rows, a["inv_mass"], v, before, acc, dt)
         with T("predict"):
-            acc[mat_rows] += self.gravity
-            v[mat_rows] += dt * acc[mat_rows]
-            x[mat_rows] += dt * v[mat_rows]
+            _predict(mat_rows, self.gravity, dt, acc, v, x)
         # --- 3. neighbours at x*, collisions, number density, free surface ---------------------
         with T("neighbours"):
             self.nl_new.build(x)
@@ -379,7 +412,7 @@ class Simulation:
             pressure_acceleration(mat_rows, x, a["p"], a["rho"], a["kind"], a["mat"],
                                   self.minimum_gradient, a["free_surface"], self.buoyancy_corrected,
                                   nl.start, nl.j, nl.w, self.lattice.grad_coef, acc)
-            v[mat_rows] += dt * acc[mat_rows]
+            _add_scaled(mat_rows, v, acc, dt)
             st.ledger["pressure"] = st.ledger.get("pressure", 0.0) + \
                 _kinetic_energy(mat_rows, a["inv_mass"], v) - ke0
         if self.stabilized:
@@ -390,7 +423,7 @@ class Simulation:
                                           self.minimum_gradient, nl.start, nl.j,
                                           self.cfg.ds_distance * self.l0, self.cfg.ds_coefficient,
                                           self.cfg.ds_velocity_cap * self.scene.gravity * dt, dt, dv)
-                v[mat_rows] += dv[mat_rows]
+                _add_scaled(mat_rows, v, dv, 1.0)
                 st.ledger["stabilization"] = st.ledger.get("stabilization", 0.0) + \
                     _kinetic_energy(mat_rows, a["inv_mass"], v) - ke0
         # --- 5. CORRECT terms on u**, final positions ------------------------------------------
@@ -404,7 +437,7 @@ class Simulation:
                     self._run_term(pt, ctx)
                     pt.work += _kinetic_energy(rows, a["inv_mass"], v) - ke0
         with T("update"):
-            x[mat_rows] = x_n[mat_rows] + dt * v[mat_rows]
+            _advance(mat_rows, x_n, v, dt, x)
             if self.keep_acc_last:
                 # (u^{n+1} - u^n)/dt without the collision impulses (v - v_pre after collide)
                 a["acc_last"][mat_rows] = (v[mat_rows] - v_n[mat_rows]

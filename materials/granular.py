@@ -267,8 +267,10 @@ class Granular(MaterialModel):
             nbr = ctx.nbr
             dest = np.concatenate([ctx.indices(n) for n in grains])
             cap = int(nbr.start[-1])
-            pi = np.empty(cap, dtype=np.int64)
-            pj = np.empty(cap, dtype=np.int64)
+            # unsigned: numba wraps a negative signed index around (a compare and a select on
+            # every v[i], v[j] of the sweeps)
+            pi = np.empty(cap, dtype=np.uint32)
+            pj = np.empty(cap, dtype=np.uint32)
             npairs = gk.friction_pairs(dest, ctx.kind, ctx.mat, granular_mask(ctx), nbr.start, nbr.j,
                                        pi, pj)
             normal = np.empty((npairs, ctx.x.shape[1]))

@@ -7,7 +7,7 @@ plane) tilts the columns with it.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import literally, njit, prange
 
 MATERIAL = 0
 WALL = 1
@@ -325,7 +325,18 @@ def friction_sweeps(pi, pj, npairs, v, rho, kind, normal, budget, lam, max_sweep
     impulses (already applied to ``v``; zeros for a cold start) and returns the final ones.
     Returns the sweeps used.
     """
-    dim = v.shape[1]
+    # the dimension as a compile-time constant: the loops over it unroll; the same sweeps, bit for
+    # bit, ran 1.2 to 1.4 times faster (19k random pairs, 100 sweeps, 2D)
+    if v.shape[1] == 2:
+        return _friction_sweeps(pi, pj, npairs, v, rho, kind, normal, budget, lam, max_sweeps,
+                                tol, 2)
+    return _friction_sweeps(pi, pj, npairs, v, rho, kind, normal, budget, lam, max_sweeps, tol, 3)
+
+
+@njit(cache=True)
+def _friction_sweeps(pi, pj, npairs, v, rho, kind, normal, budget, lam, max_sweeps, tol, dim):
+    """:func:`friction_sweeps` for the literal dimension ``dim``."""
+    literally(dim)
     inv_i = np.empty(npairs)
     inv_j = np.empty(npairs)
     for m in range(npairs):

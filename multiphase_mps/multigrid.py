@@ -134,6 +134,9 @@ def _gauss_seidel(ptr, idx, val, x, b, blocks, backward, x_old):
     """
     n = b.shape[0]
     if blocks == 1:
+        # the loop of _relax_row without its block test, written out on purpose: calling
+        # _relax_row with the whole range as the block made a V-cycle take 4.5 ms instead of
+        # 2.7 (dam break, 21k unknowns, measured in session 11)
         for t in range(n):
             i = n - 1 - t if backward else t
             s = b[i]

@@ -286,6 +286,13 @@ def hierarchy(A, smoother: str = "forward-backward"):
     return ml
 
 
+def preconditioner(A, smoother: str = "forward-backward", blocks: int = 1, compiled: bool = True):
+    """A new hierarchy for ``A`` as the PPE's preconditioner: a compiled :class:`VCycle`, or
+    with ``compiled=False`` pyamg's own V-cycle operator for scipy's ``cg`` (the reference path)."""
+    ml = hierarchy(A, smoother)
+    return VCycle(ml, blocks) if compiled else ml.aspreconditioner(cycle="V")
+
+
 class VCycle:
     """A pyamg Ruge–Stüben hierarchy as flat arrays, applied by compiled code.
 

@@ -72,7 +72,8 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from numba import njit, prange
 
-from .multigrid import VCycle, hierarchy
+from .multigrid import VCycle
+from .multigrid import preconditioner as multigrid_preconditioner
 from .operators import DUMMY, MATERIAL, WALL, divergence_sum
 
 #: the solve methods (:class:`PressureSolver`)
@@ -411,9 +412,8 @@ class PressureSolver:
         else:
             if preconditioner is None:
                 ts = time.perf_counter()
-                ml = hierarchy(A, self.smoother)
-                M = VCycle(ml, self.smoother_blocks) if self.method == "amg-cg" else \
-                    ml.aspreconditioner(cycle="V")
+                M = multigrid_preconditioner(A, self.smoother, self.smoother_blocks,
+                                             compiled=self.method == "amg-cg")
                 t_setup = time.perf_counter() - ts
             else:
                 M, t_setup = preconditioner(A, dirichlet[rows])

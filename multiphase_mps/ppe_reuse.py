@@ -40,7 +40,7 @@ import time
 import numpy as np
 import scipy.sparse as sp
 
-from .multigrid import VCycle, hierarchy
+from .multigrid import preconditioner as multigrid_preconditioner
 
 KEY = "ppe_hierarchy"
 #: cost of one Ruge–Stüben setup in V-cycle-preconditioned CG iterations, measured on the dam
@@ -131,8 +131,7 @@ class HierarchyReuse:
     def _build(self, A):
         """The preconditioner of a new hierarchy for ``A``, in the form :meth:`preconditioner`
         hands out."""
-        ml = hierarchy(A, self.smoother)
-        return VCycle(ml, self.smoother_blocks) if self.compiled else ml.aspreconditioner(cycle="V")
+        return multigrid_preconditioner(A, self.smoother, self.smoother_blocks, self.compiled)
 
     @staticmethod
     def record(state, iterations: int) -> None:

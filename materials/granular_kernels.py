@@ -311,6 +311,13 @@ def warm_start(keys, sign, npairs, old_keys, old_lam, pi, pj, v, rho, kind, norm
     return hits
 
 
+#: a grain counts as changed in a sweep when an update moved its velocity by more than this
+#: fraction of the sweeps' tolerance (:func:`friction_sweeps`). Measured from 0.03 to 0.3 on the
+#: problems of its docstring: 0.03 did 71 to 77 % of the pair updates, 0.1 did 52 to 63 % with
+#: the same largest error, 0.3 did 32 to 46 % with a mean error 1.5 to 1.8 times plain Gauss-Seidel's
+ACTIVE_FRACTION = 0.1
+
+
 @njit(cache=True)
 def friction_sweeps(pi, pj, npairs, v, rho, kind, normal, budget, lam, max_sweeps, tol):
     """Static friction by projected Gauss-Seidel on the pair impulses (in place on ``v``).
@@ -321,9 +328,22 @@ def friction_sweeps(pi, pj, npairs, v, rho, kind, normal, budget, lam, max_sweep
     reverses a pair's sliding, acts equally and oppositely on the pair (momentum exact), and since
     each update minimises the kinetic energy over that pair's admissible impulses the kinetic
     energy never rises. Sweeps alternate direction (symmetric Gauss-Seidel, no order bias) until
-    the largest velocity change of a sweep falls below ``tol`` [m/s]. ``lam`` holds the starting
-    impulses (already applied to ``v``; zeros for a cold start) and returns the final ones.
-    Returns the sweeps used.
+    the largest velocity change of a full sweep falls below ``tol`` [m/s]. ``lam`` holds the
+    starting impulses (already applied to ``v``; zeros for a cold start) and returns the final
+    ones. Returns the sweeps used.
+
+    Adaptive relaxation (Rüde 1993, *Mathematical and computational techniques for multilevel
+    adaptive methods*, SIAM, ch. 4): a pair update depends only on the two velocities, so a pair
+    whose grains kept their velocities since its last update would change by nothing. From the
+    third sweep on, a sweep visits only the pairs with a grain whose velocity an update changed
+    by more than :data:`ACTIVE_FRACTION` ``tol`` in this or the previous sweep. A sweep that
+    skipped pairs never ends the iteration: when it meets ``tol``, a full sweep follows, and only
+    a full sweep that meets ``tol`` stops, which is plain Gauss-Seidel's test. Measured on two
+    friction problems of the default cargo dump (19k pairs, 0.6 and 0.7 s into the dump, where
+    100 sweeps do not meet ``tol``): 100 sweeps took 49 and 43 ms against 64 and 61 ms before
+    (best of 5), with 63 and 52 % of the pair updates; the largest velocity error against the
+    converged solution stays 9.5 and 13.0 ``tol`` (mean 0.66 and 0.45 ``tol`` against 0.59 and
+    0.37). The whole dump to 1.5 s spent 170 s in the sweeps against 256 s.
     """
     # the dimension as a compile-time constant: the loops over it unroll; the same sweeps, bit for
     # bit, ran 1.2 to 1.4 times faster (19k random pairs, 100 sweeps, 2D)
@@ -344,14 +364,22 @@ def _friction_sweeps(pi, pj, npairs, v, rho, kind, normal, budget, lam, max_swee
         inv_j[m] = 0.0 if kind[pj[m]] != MATERIAL else 1.0 / rho[pj[m]]
     ut = np.empty(dim)
     tol2 = tol * tol
+    active2 = (ACTIVE_FRACTION * tol) ** 2
+    # the last sweep in which an update changed each particle's velocity by more than
+    # ACTIVE_FRACTION tol (0: every particle counts as changed in the first two sweeps)
+    changed = np.zeros(v.shape[0], dtype=np.int64)
+    full = True
     for it in range(max_sweeps):
         worst = 0.0
+        since = it - 1
         for q in range(npairs):
             m = q if it % 2 == 0 else npairs - 1 - q
             i = pi[m]
             j = pj[m]
             a_i = inv_i[m]
             a_j = inv_j[m]
+            if not full and changed[i] < since and (a_j == 0.0 or changed[j] < since):
+                continue
             un = 0.0
             for a in range(dim):
                 ut[a] = v[i, a] - v[j, a] * (a_j > 0.0)
@@ -366,16 +394,24 @@ def _friction_sweeps(pi, pj, npairs, v, rho, kind, normal, budget, lam, max_swee
             scale = 1.0
             if norm2 > cap * cap:
                 scale = cap / np.sqrt(norm2)
-            change = 0.0
+            dl2 = 0.0
             for a in range(dim):
                 dl = ut[a] * scale - lam[m, a]
                 lam[m, a] += dl
                 v[i, a] += dl * a_i
                 v[j, a] -= dl * a_j
-                change += dl * dl
-            change *= a_i * a_i
+                dl2 += dl * dl
+            change = dl2 * a_i * a_i
+            if change > active2:
+                changed[i] = it
+            if dl2 * a_j * a_j > active2:
+                changed[j] = it
             if change > worst:
                 worst = change
         if worst < tol2:
-            return it + 1
+            if full:
+                return it + 1
+            full = True  # confirm with a sweep over every pair
+        else:
+            full = False
     return max_sweeps

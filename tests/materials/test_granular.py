@@ -181,6 +181,41 @@ def test_friction_conserves_momentum_and_never_raises_kinetic_energy(dim):
     assert np.abs(np.einsum("ij,ij->i", lam, normal)).max() < 1e-9
 
 
+@pytest.mark.parametrize("dim", [2, 3])
+def test_friction_sweeps_converge_to_the_one_minimum_whatever_the_pair_order(dim):
+    """The kinetic energy is strictly convex in the velocities and the admissible set convex, so the
+    converged velocities are unique; Gauss-Seidel in another pair order reaches the same ones. With
+    adaptive relaxation (sweeps that skip pairs whose grains kept their velocities) this holds only
+    if the skipping loses no update, since only a full sweep may end the iteration."""
+    rng = np.random.default_rng(7 + dim)
+    n = 150  # small enough for Gauss-Seidel to converge to 1e-9 m/s (about 1,000 to 2,600 sweeps)
+    x = rng.uniform(0, 4 if dim == 2 else 2, size=(n, dim))
+    v = rng.normal(scale=0.1, size=(n, dim))
+    rho = rng.uniform(1000, 3000, size=n)
+    kind = np.zeros(n, np.int8)
+    kind[:30] = gk.WALL
+    v[:30] = 0.0
+    from scipy.spatial import cKDTree
+    pairs = np.array(sorted(cKDTree(x).query_pairs(0.8)))
+    pairs = pairs[kind[pairs[:, 1]] == gk.MATERIAL]  # grain first, like friction_pairs
+    pi, pj = pairs[:, 1].astype(np.uint32), pairs[:, 0].astype(np.uint32)
+    e = x[pj] - x[pi]
+    normal = e / np.linalg.norm(e, axis=1)[:, None]
+    budget = rng.uniform(0, 150, size=len(pi))  # many pairs slide at their budget
+    results = []
+    for order in (np.arange(len(pi)), rng.permutation(len(pi))):
+        u = v.copy()
+        lam = np.zeros((len(pi), dim))
+        used = gk.friction_sweeps(pi[order], pj[order], len(pi), u, rho, kind, normal[order],
+                                  budget[order], lam, 20000, 1e-9)
+        assert used < 20000
+        results.append(u)
+    # the two orders stop within 1e-9 m/s per update of their own limits (measured: 2e-9 and 3e-9
+    # apart); friction moved the velocities by about 0.3 m/s
+    np.testing.assert_allclose(results[0], results[1], atol=1e-7)
+    assert np.abs(results[0] - v).max() > 0.1
+
+
 def test_friction_stops_sliding_when_the_budget_allows_and_never_reverses_it():
     # one pair sliding tangentially at 1 m/s
     v = np.array([[0.0, 0.5], [0.0, -0.5]])

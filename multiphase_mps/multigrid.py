@@ -1,7 +1,8 @@
 """The PPE's preconditioned conjugate gradient and its multigrid V-cycle, in one numba call.
 
-The Ruge–Stüben hierarchy is built by pyamg (strength graph, C/F splitting, classical
-interpolation, Galerkin coarse operators ``A_{l+1} = R_l A_l P_l`` with ``R_l = P_l^T``); what
+The Ruge–Stüben hierarchy is built by pyamg (strength graph, C/F splitting, direct
+interpolation (:data:`INTERPOLATION`), Galerkin coarse operators ``A_{l+1} = R_l A_l P_l`` with
+``R_l = P_l^T``); what
 this module replaces is the *cycle* and the Krylov loop around it. Through scipy's ``cg`` and
 pyamg's ``aspreconditioner`` each CG iteration costs, besides its own product ``A p``, two more
 fine-level products that only measure a residual nobody reads (pyamg's ``solve`` computes
@@ -51,6 +52,15 @@ SMOOTHERS = {
     "symmetric": (("gauss_seidel", {"sweep": "symmetric"}), ("gauss_seidel", {"sweep": "symmetric"})),
     "forward-backward": (("gauss_seidel", {"sweep": "forward"}), ("gauss_seidel", {"sweep": "backward"})),
 }
+#: Ruge–Stüben interpolation (Stüben 2001, "A review of algebraic multigrid", J. Comput. Appl.
+#: Math. 128, section 4.2): "direct" interpolates each F-point from its strong C-neighbours only,
+#: where pyamg's default "classical" also distributes the strong F-F couplings through the common
+#: C-neighbours: costlier to build, and a denser P makes the Galerkin product costlier. Measured
+#: on PPE matrices (pyamg 5, best of 5 set-ups, CG to rtol 1e-8 on a random right-hand side): a
+#: 2D dam break (21k unknowns) 54 to 33 ms per set-up, 7 iterations either
+#: way; the 3D dam break (11k) 64 to 22 ms, 8 either way; the cargo dump's (3.7k, a falling
+#: stream) 15 to 11 ms, 12 and 11 iterations
+INTERPOLATION = "direct"
 #: rows per Gauss–Seidel block at least: below this a level is swept by one block (the cost of a
 #: parallel region exceeds the sweep, and the coarse levels keep pyamg's sequential smoother)
 MIN_BLOCK_ROWS = 2048
@@ -276,12 +286,13 @@ def _concat(mats):
 
 
 def hierarchy(A, smoother: str = "forward-backward"):
-    """The Ruge–Stüben hierarchy of ``A`` (pyamg, coarsest level at most 50 unknowns) with the
-    named smoother (:data:`SMOOTHERS`)."""
+    """The Ruge–Stüben hierarchy of ``A`` (pyamg, :data:`INTERPOLATION`, coarsest level at most 50
+    unknowns) with the named smoother (:data:`SMOOTHERS`)."""
     if smoother not in SMOOTHERS:
         raise ValueError(f"smoother must be one of {tuple(SMOOTHERS)}, got {smoother!r}")
     pre, post = SMOOTHERS[smoother]
-    ml = pyamg.ruge_stuben_solver(A, max_coarse=50, presmoother=pre, postsmoother=post)
+    ml = pyamg.ruge_stuben_solver(A, max_coarse=50, interpolation=INTERPOLATION, presmoother=pre,
+                                  postsmoother=post)
     ml.smoother_name = smoother
     return ml
 

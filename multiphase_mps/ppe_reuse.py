@@ -45,7 +45,9 @@ from .multigrid import preconditioner as multigrid_preconditioner
 KEY = "ppe_hierarchy"
 #: cost of one Ruge–Stüben setup in V-cycle-preconditioned CG iterations, measured on the dam
 #: break (2D, 2 cores): 37 ms against 3.0 ms per iteration at 23.6k particles, 9.4 ms against
-#: 1.0 ms at 5.9k
+#: 1.0 ms at 5.9k. Remeasured in session 12 (``benchmarks/dam_break_speed.py``, compiled cycle,
+#: direct interpolation): 34 ms against 3.2 ms at 23.6k (10.6 iterations), 14 ms against 0.79 ms
+#: at 5.9k (18); kept at 10, not retuned
 SETUP_COST = 10.0
 _ARRAYS = ("data", "indices", "indptr")
 

@@ -314,7 +314,8 @@ def warm_start(keys, sign, npairs, old_keys, old_lam, pi, pj, v, rho, kind, norm
 #: a grain counts as changed in a sweep when an update moved its velocity by more than this
 #: fraction of the sweeps' tolerance (:func:`friction_sweeps`). Measured from 0.03 to 0.3 on the
 #: problems of its docstring: 0.03 did 71 to 77 % of the pair updates, 0.1 did 52 to 63 % with
-#: the same largest error, 0.3 did 32 to 46 % with a mean error 1.5 to 1.8 times plain Gauss-Seidel's
+#: the same largest error, 0.3 did 32 to 46 % with a mean error 1.5 to 1.8 times plain
+#: Gauss-Seidel's
 ACTIVE_FRACTION = 0.1
 
 

@@ -1,9 +1,8 @@
 """The PPE's preconditioned conjugate gradient and its multigrid V-cycle, in one numba call.
 
-The Ruge–Stüben hierarchy is built by pyamg (strength graph, C/F splitting, direct
-interpolation (:data:`INTERPOLATION`), Galerkin coarse operators ``A_{l+1} = R_l A_l P_l`` with
-``R_l = P_l^T``); what
-this module replaces is the *cycle* and the Krylov loop around it. Through scipy's ``cg`` and
+The Ruge–Stüben hierarchy is built by pyamg (strength graph, C/F splitting, direct interpolation
+(:data:`INTERPOLATION`), Galerkin coarse operators ``A_{l+1} = R_l A_l P_l`` with ``R_l = P_l^T``);
+what this module replaces is the *cycle* and the Krylov loop around it. Through scipy's ``cg`` and
 pyamg's ``aspreconditioner`` each CG iteration costs, besides its own product ``A p``, two more
 fine-level products that only measure a residual nobody reads (pyamg's ``solve`` computes
 ``||b - A x||`` before and after its single cycle), and about thirty Python-level calls. Here the
@@ -57,9 +56,9 @@ SMOOTHERS = {
 #: where pyamg's default "classical" also distributes the strong F-F couplings through the common
 #: C-neighbours: costlier to build, and a denser P makes the Galerkin product costlier. Measured
 #: on PPE matrices (pyamg 5, best of 5 set-ups, CG to rtol 1e-8 on a random right-hand side): a
-#: 2D dam break (21k unknowns) 54 to 33 ms per set-up, 7 iterations either
-#: way; the 3D dam break (11k) 64 to 22 ms, 8 either way; the cargo dump's (3.7k, a falling
-#: stream) 15 to 11 ms, 12 and 11 iterations
+#: 2D dam break (21k unknowns) 54 to 33 ms per set-up, 7 iterations either way; the 3D dam break
+#: (11k) 64 to 22 ms, 8 either way; the cargo dump's (3.7k, a falling stream) 15 to 11 ms, 12 and
+#: 11 iterations
 INTERPOLATION = "direct"
 #: rows per Gauss–Seidel block at least: below this a level is swept by one block (the cost of a
 #: parallel region exceeds the sweep, and the coarse levels keep pyamg's sequential smoother)

@@ -24,8 +24,9 @@ def dump(mu=0.1, drop=0.17, seed=0):
     return res.metrics
 
 
-@pytest.mark.xfail(strict=True, reason="issue 3 note: seed 0 empties (3.6 % left, 18.0 deg); seeds 1 "
-                   "and 2 choke the mouth with a tower under the stream (62 %, 71 % left)")
+@pytest.mark.xfail(strict=True, reason="issue 3 note: the three packings empty the container (3.1, "
+                   "3.3, 2.9 % left, session 12) but stand at 18.0, 15.9 and 16.9 deg, mean 17.0: "
+                   "5.3 deg under the paper's 22.3")
 def test_cargo_dump_mu01_low_drop_angle_of_repose_is_the_papers():
     """A prediction of the equations as written (no calibration): mean of three packings."""
     angles = [dump(seed=s)["pile"]["angle_mean_deg"] for s in (0, 1, 2)]

@@ -141,16 +141,16 @@ def test_a_stream_landing_on_a_pile_does_not_load_it(dim):
 
 # ----------------------------------------------------------------------------- friction sweeps
 
-def _cloud(n=60, seed=0, dim=2):
+def _cloud(n=60, seed=0, dim=2, box=4.0, radius=1.2, walls=8):
     rng = np.random.default_rng(seed)
-    x = rng.uniform(0, 4, size=(n, dim))
+    x = rng.uniform(0, box, size=(n, dim))
     v = rng.normal(size=(n, dim))
     rho = rng.uniform(1000, 3000, size=n)
     kind = np.zeros(n, np.int8)
-    kind[:8] = gk.WALL
-    v[:8] = 0.0
-    pairs = [(i, j) for i in range(8, n) for j in range(n)
-             if (j < 8 or j > i) and np.linalg.norm(x[i] - x[j]) < 1.2]
+    kind[:walls] = gk.WALL
+    v[:walls] = 0.0
+    pairs = [(i, j) for i in range(walls, n) for j in range(n)
+             if (j < walls or j > i) and np.linalg.norm(x[i] - x[j]) < radius]
     pi = np.array([p[0] for p in pairs], np.int64)
     pj = np.array([p[1] for p in pairs], np.int64)
     e = x[pj] - x[pi]
@@ -187,20 +187,10 @@ def test_friction_sweeps_converge_to_the_one_minimum_whatever_the_pair_order(dim
     converged velocities are unique; Gauss-Seidel in another pair order reaches the same ones. With
     adaptive relaxation (sweeps that skip pairs whose grains kept their velocities) this holds only
     if the skipping loses no update, since only a full sweep may end the iteration."""
-    rng = np.random.default_rng(7 + dim)
-    n = 150  # small enough for Gauss-Seidel to converge to 1e-9 m/s (about 1,000 to 2,600 sweeps)
-    x = rng.uniform(0, 4 if dim == 2 else 2, size=(n, dim))
-    v = rng.normal(scale=0.1, size=(n, dim))
-    rho = rng.uniform(1000, 3000, size=n)
-    kind = np.zeros(n, np.int8)
-    kind[:30] = gk.WALL
-    v[:30] = 0.0
-    from scipy.spatial import cKDTree
-    pairs = np.array(sorted(cKDTree(x).query_pairs(0.8)))
-    pairs = pairs[kind[pairs[:, 1]] == gk.MATERIAL]  # grain first, like friction_pairs
-    pi, pj = pairs[:, 1].astype(np.uint32), pairs[:, 0].astype(np.uint32)
-    e = x[pj] - x[pi]
-    normal = e / np.linalg.norm(e, axis=1)[:, None]
+    # small enough for Gauss-Seidel to converge to 1e-9 m/s (measured: 195 to 3,242 sweeps)
+    x, v, rho, kind, pi, pj, normal, rng = _cloud(n=150, seed=7 + dim, dim=dim,
+                                                  box=4.0 if dim == 2 else 2.0, radius=0.8, walls=30)
+    v *= 0.1
     budget = rng.uniform(0, 150, size=len(pi))  # many pairs slide at their budget
     results = []
     for order in (np.arange(len(pi)), rng.permutation(len(pi))):
@@ -210,7 +200,7 @@ def test_friction_sweeps_converge_to_the_one_minimum_whatever_the_pair_order(dim
                                   budget[order], lam, 20000, 1e-9)
         assert used < 20000
         results.append(u)
-    # the two orders stop within 1e-9 m/s per update of their own limits (measured: 2e-9 and 3e-9
+    # the two orders stop within 1e-9 m/s per update of their own limits (measured: 2e-9 and 5e-9
     # apart); friction moved the velocities by about 0.3 m/s
     np.testing.assert_allclose(results[0], results[1], atol=1e-7)
     assert np.abs(results[0] - v).max() > 0.1

@@ -1,8 +1,10 @@
 """The PPE's preconditioned conjugate gradient and its multigrid V-cycle, in one numba call.
 
-The Ruge–Stüben hierarchy is built by pyamg (strength graph, C/F splitting, direct interpolation
-(:data:`INTERPOLATION`), Galerkin coarse operators ``A_{l+1} = R_l A_l P_l`` with ``R_l = P_l^T``);
-what this module replaces is the *cycle* and the Krylov loop around it. Through scipy's ``cg`` and
+The Ruge–Stüben hierarchy is pyamg's (strength graph, C/F splitting, direct interpolation
+(:data:`INTERPOLATION`), Galerkin coarse operators ``A_{l+1} = R_l A_l P_l`` with ``R_l = P_l^T``),
+set up by :mod:`~multiphase_mps.rs_setup` on pyamg's compiled kernels without its Python layer
+(the same levels bit for bit); what this module replaces is the *cycle* and the Krylov loop
+around it. Through scipy's ``cg`` and
 pyamg's ``aspreconditioner`` each CG iteration costs, besides its own product ``A p``, two more
 fine-level products that only measure a residual nobody reads (pyamg's ``solve`` computes
 ``||b - A x||`` before and after its single cycle), and about thirty Python-level calls. Here the
@@ -43,6 +45,8 @@ import pyamg
 import scipy.linalg as sla
 from numba import njit, prange
 
+from .rs_setup import Hierarchy, ruge_stuben_levels
+
 #: the smoothers (pyamg's presmoother and postsmoother): "symmetric" is pyamg's default for
 #: ``ruge_stuben_solver``, a forward and a backward sweep on either side of the coarse correction;
 #: "forward-backward" is one forward sweep before and one backward sweep after, half the smoothing
@@ -60,6 +64,8 @@ SMOOTHERS = {
 #: (11k) 64 to 22 ms, 8 either way; the cargo dump's (3.7k, a falling stream) 15 to 11 ms, 12 and
 #: 11 iterations
 INTERPOLATION = "direct"
+#: unknowns of the coarsest level at most (its dense pseudo-inverse is the coarse solve)
+MAX_COARSE = 50
 #: rows per Gauss–Seidel block at least: below this a level is swept by one block (the cost of a
 #: parallel region exceeds the sweep, and the coarse levels keep pyamg's sequential smoother)
 MIN_BLOCK_ROWS = 2048
@@ -285,22 +291,34 @@ def _concat(mats):
 
 
 def hierarchy(A, smoother: str = "forward-backward"):
-    """The Ruge–Stüben hierarchy of ``A`` (pyamg, :data:`INTERPOLATION`, coarsest level at most 50
-    unknowns) with the named smoother (:data:`SMOOTHERS`)."""
+    """The Ruge–Stüben hierarchy of ``A`` (pyamg, :data:`INTERPOLATION`, coarsest level at most
+    :data:`MAX_COARSE` unknowns) with the named smoother (:data:`SMOOTHERS`)."""
     if smoother not in SMOOTHERS:
         raise ValueError(f"smoother must be one of {tuple(SMOOTHERS)}, got {smoother!r}")
     pre, post = SMOOTHERS[smoother]
-    ml = pyamg.ruge_stuben_solver(A, max_coarse=50, interpolation=INTERPOLATION, presmoother=pre,
-                                  postsmoother=post)
+    ml = pyamg.ruge_stuben_solver(A, max_coarse=MAX_COARSE, interpolation=INTERPOLATION,
+                                  presmoother=pre, postsmoother=post)
     ml.smoother_name = smoother
     return ml
 
 
+def lean_hierarchy(A, smoother: str = "forward-backward"):
+    """:func:`hierarchy`'s levels, bit for bit, set up without pyamg's Python layer
+    (:mod:`~multiphase_mps.rs_setup`), for :class:`VCycle`."""
+    if smoother not in SMOOTHERS:
+        raise ValueError(f"smoother must be one of {tuple(SMOOTHERS)}, got {smoother!r}")
+    if INTERPOLATION != "direct":
+        raise ValueError("the lean set-up builds direct interpolation only")
+    return Hierarchy(ruge_stuben_levels(A, max_coarse=MAX_COARSE), smoother)
+
+
 def preconditioner(A, smoother: str = "forward-backward", blocks: int = 1, compiled: bool = True):
-    """A new hierarchy for ``A`` as the PPE's preconditioner: a compiled :class:`VCycle`, or
-    with ``compiled=False`` pyamg's own V-cycle operator for scipy's ``cg`` (the reference path)."""
-    ml = hierarchy(A, smoother)
-    return VCycle(ml, blocks) if compiled else ml.aspreconditioner(cycle="V")
+    """A new hierarchy for ``A`` as the PPE's preconditioner: a compiled :class:`VCycle` on the
+    lean set-up, or with ``compiled=False`` pyamg's own hierarchy and V-cycle operator for
+    scipy's ``cg`` (the reference path)."""
+    if compiled:
+        return VCycle(lean_hierarchy(A, smoother), blocks)
+    return hierarchy(A, smoother).aspreconditioner(cycle="V")
 
 
 class VCycle:

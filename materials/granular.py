@@ -289,13 +289,14 @@ class Granular(MaterialModel):
             store = ctx.store
             old_keys = store.get("granular.friction.keys", np.zeros(0, dtype=np.int64))
             old_lam = store.get("granular.friction.impulse", np.zeros((0, ctx.x.shape[1])))
-            gk.warm_start(keys, sign, npairs, old_keys, old_lam, pi, pj, ctx.v, ctx.rho, ctx.kind,
-                          normal, budget, lam)
+            # one sort of the keys serves the warm start's merge and the stored, sorted impulses
+            order = np.argsort(keys)
+            gk.warm_start(keys, order, sign, npairs, old_keys, old_lam, pi, pj, ctx.v, ctx.rho,
+                          ctx.kind, normal, budget, lam)
             # stop when a sweep changes no velocity by more than 5 % of one step of gravity
             # (for a pile at rest: 0.3 mm/s at l0 = 1 cm, a tenth of the rest criterion)
             gk.friction_sweeps(pi, pj, npairs, ctx.v, ctx.rho, ctx.kind, normal, budget, lam,
-                                      sweeps, 5e-2 * g * ctx.dt)
-            order = np.argsort(keys)
+                               sweeps, 5e-2 * g * ctx.dt)
             store["granular.friction.keys"] = keys[order]
             store["granular.friction.impulse"] = lam[order] * sign[order, None]
 

@@ -273,20 +273,29 @@ def pair_keys(pi, pj, npairs, ids, keys, sign):
 
 
 @njit(cache=True)
-def warm_start(keys, sign, npairs, old_keys, old_lam, pi, pj, v, rho, kind, normal, budget, lam):
+def warm_start(keys, order, sign, npairs, old_keys, old_lam, pi, pj, v, rho, kind, normal, budget,
+               lam):
     """Start each surviving pair from last step's impulse (the standard warm start of contact
     dynamics): projected on the new tangent plane, clipped to the new budget, applied to ``v``.
-    Returns the number of pairs warm-started."""
+    ``order`` sorts ``keys`` (unique), and ``old_keys`` are sorted: last step's pairs are found
+    by one merge of the two sorted lists. Returns the number of pairs warm-started."""
     dim = v.shape[1]
-    hits = 0
     nold = old_keys.shape[0]
-    for m in range(npairs):
+    # the old index of each pair, or -1 (a merge: both key lists ascending)
+    src = np.full(npairs, -1, np.int64)
+    k = 0
+    for q in range(npairs):
+        m = order[q]
+        while k < nold and old_keys[k] < keys[m]:
+            k += 1
+        if k < nold and old_keys[k] == keys[m]:
+            src[m] = k
+    hits = 0
+    for m in range(npairs):  # in pair order: v gets the impulses in the same order as before
         for a in range(dim):
             lam[m, a] = 0.0
-        if nold == 0:
-            continue
-        idx = np.searchsorted(old_keys, keys[m])
-        if idx >= nold or old_keys[idx] != keys[m]:
+        idx = src[m]
+        if idx < 0:
             continue
         hits += 1
         dot = 0.0

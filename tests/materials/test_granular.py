@@ -206,6 +206,42 @@ def test_friction_sweeps_converge_to_the_one_minimum_whatever_the_pair_order(dim
     assert np.abs(results[0] - v).max() > 0.1
 
 
+@pytest.mark.parametrize("dim", [2, 3])
+def test_warm_start_gives_each_surviving_pair_its_last_impulse(dim):
+    """Last step's impulses, stored by pair key (sorted) as felt by the lower id, come back to the
+    pairs that still exist, in whatever order and orientation they are listed now: projected on
+    the new tangent plane, clipped to the new budget and applied to the velocities; new pairs
+    start from zero. Checked against a dictionary lookup."""
+    x, v, rho, kind, pi, pj, normal, rng = _cloud(dim=dim, seed=11 + dim)
+    ids = rng.permutation(len(x)) + 5  # stable ids, unrelated to the row order
+    npairs = len(pi)
+    keys, sign = np.empty(npairs, np.int64), np.empty(npairs)
+    gk.pair_keys(pi, pj, npairs, ids, keys, sign)
+    # last step: two thirds of today's pairs, plus pairs that no longer exist
+    old = {int(k): rng.normal(size=dim) * 50 for k in rng.choice(keys, 2 * npairs // 3, replace=False)}
+    old.update({int(k): rng.normal(size=dim) for k in keys.max() + 1 + np.arange(20)})
+    old_keys = np.array(sorted(old), np.int64)
+    old_lam = np.array([old[int(k)] for k in old_keys])
+    budget = rng.uniform(0, 60, size=npairs)
+    u, lam = v.copy(), np.empty((npairs, dim))
+    hits = gk.warm_start(keys, np.argsort(keys), sign, npairs, old_keys, old_lam, pi, pj, u, rho,
+                         kind, normal, budget, lam)
+    ref_v, ref_lam = v.copy(), np.zeros((npairs, dim))
+    for m in range(npairs):
+        if int(keys[m]) not in old:
+            continue
+        g = sign[m] * old[int(keys[m])]
+        g = g - (g @ normal[m]) * normal[m]
+        g = g * min(1.0, budget[m] / max(np.linalg.norm(g), 1e-300))
+        ref_lam[m] = g
+        ref_v[pi[m]] += g / rho[pi[m]]
+        if kind[pj[m]] == gk.MATERIAL:
+            ref_v[pj[m]] -= g / rho[pj[m]]
+    assert hits == 2 * npairs // 3
+    np.testing.assert_allclose(lam, ref_lam, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(u, ref_v, rtol=1e-12, atol=1e-12)
+
+
 def test_friction_stops_sliding_when_the_budget_allows_and_never_reverses_it():
     # one pair sliding tangentially at 1 m/s
     v = np.array([[0.0, 0.5], [0.0, -0.5]])

@@ -36,12 +36,12 @@ def plot(cells, path: Path) -> None:
 
     rows = []
     for c in cells:
-        key = (c.scenario, c.factor)
+        key = (c.row, c.factor)
         if key not in rows:
             rows.append(key)
     levels = {key: [] for key in rows}
     for c in cells:
-        levels[(c.scenario, c.factor)].append(c)
+        levels[(c.row, c.factor)].append(c)
     width = max(len(v) for v in levels.values())
     fig, ax = plt.subplots(figsize=(1.3 * width + 3.5, 0.42 * len(rows) + 1.2))
     for r, key in enumerate(rows):
@@ -66,7 +66,8 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="two time steps and the largest jitter only")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--out", default="benchmarks/results/stability")
-    ap.add_argument("--only", action="append", help="scenario(s) to map (default: all)")
+    ap.add_argument("--only", action="append",
+                    help="base point(s) to map, e.g. cargo_dump_flowing (default: all)")
     ap.add_argument("--keep-frames", action="store_true")
     args = ap.parse_args(argv)
     out = Path(args.out)
@@ -83,7 +84,7 @@ def main(argv=None) -> int:
         for fut in as_completed(futures):
             c = fut.result()
             done.append(c)
-            print(f"[{len(done):3d}/{len(cells)}] {c.scenario:<12} {c.factor:<22} {c.level:>6}  "
+            print(f"[{len(done):3d}/{len(cells)}] {c.row:<12} {c.factor:<22} {c.level:>6}  "
                   f"{c.verdict:<9} {c.steps:>6} steps {c.wall_s:7.1f} s  {c.message[:90]}", flush=True)
     wall = time.perf_counter() - t0
     order = {id(c): k for k, c in enumerate(cells)}
@@ -95,7 +96,7 @@ def main(argv=None) -> int:
     for c in done:
         a = c.audit or {}
         vol = a.get("volume_last")
-        print(f"{c.scenario:<12} {c.factor:<22} {c.level:>6}  {c.verdict:<9} {c.steps:>6} {c.wall_s:7.1f}  "
+        print(f"{c.row:<12} {c.factor:<22} {c.level:>6}  {c.verdict:<9} {c.steps:>6} {c.wall_s:7.1f}  "
               f"{a.get('energy_excess_max', float('nan')):7.4f} "
               f"{(vol if vol is not None else float('nan')):7.4f} {a.get('leak_depth_max', float('nan')):5.2f}  "
               f"{c.message[:100]}")

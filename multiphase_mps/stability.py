@@ -38,6 +38,8 @@ class Cell:
     level: str
     sets: dict[str, str]
     unsafe_dt: bool = False
+    #: the base point's name where it is not the scenario's (``SCENARIO_OF``)
+    base: str = ""
     verdict: str = ""
     exit_code: int | None = None
     wall_s: float = 0.0
@@ -48,8 +50,13 @@ class Cell:
     message: str = ""
 
     @property
+    def row(self) -> str:
+        """The map's row label: the base point's name."""
+        return self.base or self.scenario
+
+    @property
     def name(self) -> str:
-        return f"{self.scenario}__{self.factor}__{self.level}".replace("/", "_")
+        return f"{self.row}__{self.factor}__{self.level}".replace("/", "_")
 
 
 #: each scenario's base point of the map (coarse, so that the whole map fits its run budget)
@@ -58,22 +65,30 @@ BASES = {
     "dam_break": {"l0": "0.01", "end_time": "0.6", "frame_dt": "0.05"},
     "cargo_dump": {"material": "grains_mu02", "l0": "0.01", "end_time": "1.5", "frame_dt": "0.1"},
     "lamination": {"l0": "0.01", "end_time": "1.5", "frame_dt": "0.1"},
+    # the default cargo dump (grains mu 0.1, default l0): the coarse base above arches over the
+    # orifice, so its time-step row never tests a flowing dump; this one flows from 0.1 s on and
+    # is run for the time step only (its cells take minutes, not seconds)
+    "cargo_dump_flowing": {"end_time": "0.6", "frame_dt": "0.05"},
 }
+#: base points named otherwise than their scenario
+SCENARIO_OF = {"cargo_dump_flowing": "cargo_dump"}
+#: the coarse base points, mapped for every factor
+COARSE = ("hydrostatic", "dam_break", "cargo_dump", "lamination")
 
-#: factor -> (levels, scenarios it applies to)
+#: factor -> (levels, base points it applies to)
 FACTORS = {
     "dt_over_courant_limit": (("0.1", "0.25", "0.5", "1", "1.5", "2"), tuple(BASES)),
-    "l0_factor": (("1.5", "1", "0.7"), tuple(BASES)),
+    "l0_factor": (("1.5", "1", "0.7"), COARSE),
     "viscosity": (("1e-6", "1e-4", "1e-2", "1e-1"), ("hydrostatic", "dam_break")),
     "density_ratio": (("1", "2", "4", "10", "100"), ("lamination",)),
     "friction": (("0", "0.1", "0.4", "0.7", "1"), ("cargo_dump",)),
-    "jitter": (("0", "0.05", "0.1", "0.2"), tuple(BASES)),
+    "jitter": (("0", "0.05", "0.1", "0.2"), COARSE),
     "duration_factor": (("1", "4", "10"), ("hydrostatic", "cargo_dump")),
 }
 
 QUICK_FACTORS = {
-    "dt_over_courant_limit": (("0.5", "2"), tuple(BASES)),
-    "jitter": (("0.2",), tuple(BASES)),
+    "dt_over_courant_limit": (("0.5", "2"), COARSE),
+    "jitter": (("0.2",), COARSE),
 }
 
 
@@ -96,9 +111,10 @@ def make_cells(factors: dict, bases: dict, materials_dir: Path) -> list[Cell]:
     """Every (scenario, factor, level) cell; a level equal to the base point is run once."""
     cells: list[Cell] = []
     seen = {}
-    for factor, (levels, scenarios) in factors.items():
-        for sc in scenarios:
-            base = dict(bases[sc])
+    for factor, (levels, base_names) in factors.items():
+        for base_name in base_names:
+            sc = SCENARIO_OF.get(base_name, base_name)
+            base = dict(bases[base_name])
             for level in levels:
                 sets = dict(base)
                 unsafe = False
@@ -134,11 +150,12 @@ def make_cells(factors: dict, bases: dict, materials_dir: Path) -> list[Cell]:
                     sets["frame_dt"] = f"{x * float(base['frame_dt']):.6g}"
                 else:
                     raise KeyError(factor)
-                key = (sc, tuple(sorted(sets.items())), unsafe)
+                key = (base_name, tuple(sorted(sets.items())), unsafe)
                 if key in seen:  # the base point, already in the map under another factor
                     continue
                 seen[key] = True
-                cells.append(Cell(sc, factor, level, sets, unsafe))
+                cells.append(Cell(sc, factor, level, sets, unsafe,
+                                  base_name if base_name != sc else ""))
     return cells
 
 

@@ -4,12 +4,11 @@ The Ruge–Stüben hierarchy is pyamg's (strength graph, C/F splitting, direct i
 (:data:`INTERPOLATION`), Galerkin coarse operators ``A_{l+1} = R_l A_l P_l`` with ``R_l = P_l^T``),
 set up by :mod:`~multiphase_mps.rs_setup` on pyamg's compiled kernels without its Python layer
 (the same levels bit for bit); what this module replaces is the *cycle* and the Krylov loop
-around it. Through scipy's ``cg`` and
-pyamg's ``aspreconditioner`` each CG iteration costs, besides its own product ``A p``, two more
-fine-level products that only measure a residual nobody reads (pyamg's ``solve`` computes
-``||b - A x||`` before and after its single cycle), and about thirty Python-level calls. Here the
-hierarchy's CSR arrays are concatenated once per build and the whole solve, CG and V-cycles, is
-one compiled function.
+around it. Through scipy's ``cg`` and pyamg's ``aspreconditioner`` each CG iteration costs,
+besides its own product ``A p``, two more fine-level products that only measure a residual
+nobody reads (pyamg's ``solve`` computes ``||b - A x||`` before and after its single cycle), and
+about thirty Python-level calls. Here the hierarchy's CSR arrays are concatenated once per build
+and the whole solve, CG and V-cycles, is one compiled function.
 
 The V-cycle is pyamg's (``cycle="V"``): on each level a pre-smoothing by Gauss–Seidel, the
 residual restricted by ``R``, the coarse correction prolonged by ``P``, a post-smoothing; on the
@@ -326,9 +325,10 @@ class VCycle:
 
     Parameters
     ----------
-    ml : pyamg.MultilevelSolver
-        The hierarchy from :func:`hierarchy` (its matrices are copied, so it may be discarded);
-        its smoother is the cycle's.
+    ml : pyamg.MultilevelSolver or multiphase_mps.rs_setup.Hierarchy
+        The hierarchy from :func:`hierarchy` or :func:`lean_hierarchy` (its ``levels`` and
+        ``smoother_name``; the matrices are copied, so it may be discarded); its smoother is the
+        cycle's.
     parallel_blocks : int
         Gauss–Seidel blocks on each level with at least ``MIN_BLOCK_ROWS`` rows per block
         (1: pyamg's sequential smoother everywhere; the module docstring).

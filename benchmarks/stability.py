@@ -1,7 +1,7 @@
 """Stability map: one factor at a time around each scenario's default (multiphase_mps.stability).
 
     python benchmarks/stability.py [--quick] [--jobs 2] [--out benchmarks/results/stability]
-                                   [--only SCENARIO] [--keep-frames]
+                                   [--only BASE] [--keep-frames]
 
 Prints a table (one row per cell: scenario, factor, level, verdict, steps, wall seconds, reason),
 writes ``OUT/stability.json`` (every cell with its audit) and ``OUT/stability_map.png`` (a coloured

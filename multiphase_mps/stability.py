@@ -108,7 +108,7 @@ def courant_step(scenario: str, sets: dict[str, str]) -> float:
 
 
 def make_cells(factors: dict, bases: dict, materials_dir: Path) -> list[Cell]:
-    """Every (scenario, factor, level) cell; a level equal to the base point is run once."""
+    """Every (base point, factor, level) cell; a level equal to the base point is run once."""
     cells: list[Cell] = []
     seen = {}
     for factor, (levels, base_names) in factors.items():

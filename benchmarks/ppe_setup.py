@@ -48,23 +48,13 @@ def ppe_matrix(scenario: str, sets: dict[str, str], steps: int):
     return A, sim.state.n
 
 
-def _bitwise_equal(ref, lean) -> bool:
-    def same(p, q):
-        return p.shape == q.shape and all(np.array_equal(getattr(p, k), getattr(q, k))
-                                          for k in ("indptr", "indices", "data"))
-    if len(ref.levels) != len(lean.levels):
-        return False
-    ok = all(same(r.A, m.A) for r, m in zip(ref.levels, lean.levels))
-    return ok and all(same(r.P, m.P) and same(r.R, m.R) and np.array_equal(r.splitting, m.splitting)
-                      for r, m in zip(ref.levels[:-1], lean.levels[:-1]))
-
-
 def measure(name: str, repeats: int) -> dict:
     from multiphase_mps.multigrid import VCycle, hierarchy, lean_hierarchy
+    from multiphase_mps.rs_setup import same_levels
 
     scenario, sets, steps = CASES[name]
     A, particles = ppe_matrix(scenario, sets, steps)
-    equal = _bitwise_equal(hierarchy(A), lean_hierarchy(A))
+    equal = same_levels(hierarchy(A), lean_hierarchy(A))
     times = {"pyamg": [], "lean": []}
     builders = {"pyamg": hierarchy, "lean": lean_hierarchy}
     for _ in range(2):  # warm both (compilation, caches)

@@ -284,3 +284,17 @@ def ruge_stuben_levels(A, max_coarse: int = 50, max_levels: int = 30) -> list[Le
         lv.P, lv.R, lv.splitting, A_coarse = below
         levels.append(Level(A_coarse))
     return levels
+
+
+def same_levels(a, b) -> bool:
+    """Whether two hierarchies' levels (``.levels`` of either kind) are equal bit for bit: every
+    level's ``A`` and, but on the coarsest, ``P``, ``R`` (CSR arrays, their dtypes, the shape)
+    and C/F splitting."""
+    def same(p, q):
+        return p.shape == q.shape and all(
+            np.array_equal(getattr(p, k), getattr(q, k))
+            and getattr(p, k).dtype == getattr(q, k).dtype for k in ("indptr", "indices", "data"))
+    la, lb = a.levels, b.levels
+    return len(la) == len(lb) and all(same(p.A, q.A) for p, q in zip(la, lb)) and all(
+        same(p.P, q.P) and same(p.R, q.R) and np.array_equal(p.splitting, q.splitting)
+        for p, q in zip(la[:-1], lb[:-1]))

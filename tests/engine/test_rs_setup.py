@@ -9,6 +9,7 @@ import scipy.sparse as sp
 
 from multiphase_mps import multigrid
 from multiphase_mps.multigrid import hierarchy, lean_hierarchy
+from multiphase_mps.rs_setup import same_levels
 from multiphase_mps.run import prepare
 
 
@@ -33,21 +34,10 @@ def systems():
     }
 
 
-def _same(a, b):
-    return a.shape == b.shape and all(
-        np.array_equal(getattr(a, k), getattr(b, k)) and getattr(a, k).dtype == getattr(b, k).dtype
-        for k in ("indptr", "indices", "data"))
-
-
 def _assert_levels_equal(A):
-    ref, lean = hierarchy(A).levels, lean_hierarchy(A).levels
-    assert len(lean) == len(ref)
-    for r, m in zip(ref, lean):
-        assert _same(r.A, m.A)
-    for r, m in zip(ref[:-1], lean[:-1]):
-        assert _same(r.P, m.P) and _same(r.R, m.R)
-        assert np.array_equal(r.splitting, m.splitting)
-    return lean
+    ref, lean = hierarchy(A), lean_hierarchy(A)
+    assert same_levels(ref, lean)
+    return lean.levels
 
 
 @pytest.mark.parametrize("name", ["dam_break", "cargo_dump", "dam_break_3d"])
@@ -71,6 +61,19 @@ def test_an_unsorted_matrix_with_explicit_zeros_gives_pyamgs_levels(systems):
     U = sp.csr_matrix((A.data, A.indices, A.indptr), shape=A.shape)
     assert not U.has_sorted_indices and (U.data == 0).sum() == 40
     _assert_levels_equal(U)
+
+
+def test_the_comparison_sees_one_ulp_and_one_index_type(systems):
+    """``same_levels``, which the tests above rest on, tells apart hierarchies that differ by one
+    unit in the last place of one interpolation weight, or only in an index dtype."""
+    A = systems["cargo_dump"]
+    ref, lean = hierarchy(A), lean_hierarchy(A)
+    lean.levels[1].P.data[3] = np.nextafter(lean.levels[1].P.data[3], np.inf)
+    assert not same_levels(ref, lean)
+    lean = lean_hierarchy(A)
+    lean.levels[0].R.indices = lean.levels[0].R.indices.astype(np.int64)
+    assert not same_levels(ref, lean)
+    assert same_levels(ref, lean_hierarchy(A))
 
 
 def test_a_matrix_below_the_coarse_size_is_one_level():

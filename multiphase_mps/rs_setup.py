@@ -23,7 +23,8 @@ and what replaces it:
   values, scales each row by its largest entry and eliminates zeros. Only the pattern is read
   downstream (the splitting reads the graph, the interpolation overwrites the values), so this is
   :func:`_strength_graphs` (an entry is dropped exactly where pyamg's scaled value is zero:
-  where it was zero, the scaling by ``1/max`` being exact away from underflow);
+  where it was zero, since the scaling by ``1/max`` keeps a non-zero value non-zero away from
+  underflow);
 - splitting (``pyamg.classical.split.RS``): the strength graph without its diagonal (pyamg's
   ``remove_diagonal``, whose COO-to-CSR conversion sorts each row when the matrix is not in
   canonical form) and its transpose (:func:`_strength_graphs`, :func:`_transpose`), then

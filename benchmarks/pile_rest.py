@@ -22,6 +22,7 @@ from multiphase_mps.integrator import Simulation
 from multiphase_mps.pile import profile_drift, repose
 from multiphase_mps.run import prepare
 from multiphase_mps.state import RunState
+from mps_scenarios.apparatus import WALL_CELLS
 
 
 def main() -> None:
@@ -35,7 +36,7 @@ def main() -> None:
     mod, params, fresh = prepare("cargo_dump", sets)
     state = RunState.load(Path(a.run_dir) / "state.npz")
     sim = Simulation(fresh.scene, fresh.cfg, state=state)
-    l0, drop, wall = params.l0, params.drop_height, mod.WALL_CELLS * params.l0
+    l0, drop, wall = params.l0, params.drop_height, WALL_CELLS * params.l0
     half = fresh.scene.info["tank_half_width"]
     n0 = sim.lattice.neighbor_count0
 

@@ -91,19 +91,29 @@ def main(argv=None) -> int:
     done.sort(key=lambda c: order[id(c)])
     counts = {v: sum(c.verdict == v for c in done) for v in VERDICTS}
     print()
+    # volume: the drift the audit judges (mean of the second half's frames, * where its standard
+    # error is too large to judge the 1 % bound) and the last frame's value, reported
     print(f"{'scenario':<12} {'factor':<22} {'level':>6}  {'verdict':<9} {'steps':>6} {'wall s':>7}  "
-          f"{'energy':>7} {'volume':>7} {'leak':>5}  reason")
+          f"{'energy':>7} {'drift':>8} {'+-':>6} {'last':>7} {'leak':>5}  reason")
+
+    def num(a, key):
+        v = a.get(key)
+        return float("nan") if v is None else v
+
     for c in done:
         a = c.audit or {}
-        vol = a.get("volume_last")
+        mark = " " if a.get("volume_judged") else "*"
         print(f"{c.row:<12} {c.factor:<22} {c.level:>6}  {c.verdict:<9} {c.steps:>6} {c.wall_s:7.1f}  "
-              f"{a.get('energy_excess_max', float('nan')):7.4f} "
-              f"{(vol if vol is not None else float('nan')):7.4f} {a.get('leak_depth_max', float('nan')):5.2f}  "
-              f"{c.message[:100]}")
+              f"{num(a, 'energy_excess_max'):7.4f} {num(a, 'volume_drift'):7.4f}{mark} "
+              f"{num(a, 'volume_drift_se'):6.4f} {num(a, 'volume_last'):7.4f} "
+              f"{num(a, 'leak_depth_max'):5.2f}  {c.message[:100]}")
+    unjudged = [c.name for c in done if c.audit and not c.audit.get("volume_judged")]
     print("\n" + ", ".join(f"{k} {v}" for k, v in counts.items()) + f"; {wall:.0f} s wall")
+    print(f"volume drift not judged (fewer than 3 measured frames in the second half, or a standard "
+          f"error above a third of the bound) in {len(unjudged)} cells")
     report = {"machine": {"platform": platform.platform(), "python": sys.version.split()[0]},
               "date": time.strftime("%Y-%m-%d %H:%M:%S"), "quick": args.quick, "jobs": args.jobs,
-              "wall_s": wall, "counts": counts, "bases": bases,
+              "wall_s": wall, "counts": counts, "volume_unjudged": unjudged, "bases": bases,
               "factors": {f: list(lv) for f, (lv, _) in factors.items()},
               "cells": [as_row(c) for c in done]}
     (out / "stability.json").write_text(json.dumps(json_safe(report), indent=1, allow_nan=False))

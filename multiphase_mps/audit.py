@@ -17,10 +17,19 @@ object, no kernel) and judges every frame:
 - ``volume``: the volume per particle of the interior (material particles farther than 3 l0
   from any surface particle, one with n < 0.97 n0 and fewer than 0.85 N0 neighbours,
   :func:`interior`), measured geometrically (:func:`dual_volume`: each particle's share of the
-  Delaunay triangulation of all particles), stays within ``volume_tol`` (1 %) of l0^dim in the
-  last frame; judged only when that interior holds at least a tenth of the material (a flow in
-  motion has no bulk: ``volume_last`` is then NaN), the largest deviation over the frames is
-  reported too. The interior mean of n / n0 is reported beside it (``n_ratio_last``,
+  Delaunay triangulation of all particles), does not drift by more than ``volume_tol`` (1 %)
+  from l0^dim. A frame is measured when its interior holds at least a tenth of the material (a
+  flow in motion has no bulk). The drift is the mean over the measured frames of the second half
+  of the run (:func:`volume_drift`), not one frame's value: one frame's estimate scatters by
+  about ``0.2 N^-3/4`` over an interior of N particles in a disordered bulk (0.5 to 0.7 % at
+  N = 100, 0.9 to 1.2 % at 50, measured on jittered lattices; ``tests/engine/test_audit.py``),
+  which is the size of the bound itself for the hundred-odd interior particles of a coarse dam
+  break after its surge. The mean is judged where its standard error (the larger of the frames'
+  own scatter and that model's, over the square root of the frames) is at most a third of the
+  bound; where it is larger (an interior of a few dozen particles, a run stopped early), the
+  drift is reported but fails only when it exceeds the bound by three standard errors.
+  ``volume_last`` (the last frame) and ``volume_max`` (the largest deviation of any frame) are
+  reported too. The interior mean of n / n0 is reported as well (``n_ratio_last``,
   ``n_ratio_max``) but not judged: n depends on the arrangement as well as on the volume. At
   unchanged volume a hexagonal packing reads n / n0 - 1 = -1.3 % against the square lattice that
   defines n0, and a lattice jittered by 0.2 l0 +0.7 %, so a bulk that reorders (a column whose
@@ -50,6 +59,10 @@ class Audit:
     energy_excess_max: float = 0.0   # max (E(t) - E(0)) / (M g dz), signed
     volume_last: float = float("nan")  # interior volume per particle / l0^dim - 1, last frame (NaN: no bulk)
     volume_max: float = 0.0          # its max |.| over the frames
+    volume_drift: float = float("nan")  # its mean over the measured frames of the second half (judged)
+    volume_drift_se: float = float("nan")  # its standard error (frames' scatter or noise model)
+    volume_frames: int = 0           # measured frames in that window
+    volume_judged: bool = False      # standard error small enough to judge the bound (volume_drift)
     n_ratio_last: float = float("nan")  # interior mean n / n0 - 1 in the last frame (reported, not judged)
     n_ratio_max: float = 0.0         # its max |.| over the frames
     leak_depth_max: float = 0.0      # deepest excursion into a wall or beyond the hull [l0]
@@ -117,6 +130,41 @@ def dual_volume(points: np.ndarray) -> np.ndarray:
     return share
 
 
+#: frames the volume drift needs at least to be judged
+DRIFT_MIN_FRAMES = 3
+
+
+def frame_volume_scatter(count: float) -> float:
+    """Scatter (standard deviation) of one frame's interior volume estimate over ``count``
+    particles of a disordered bulk: ``0.22 count^-3/4``, the upper end of what was measured on
+    lattices jittered by 0.1 and 0.2 l0 (0.16 and 0.22 count^-3/4: 0.52 and 0.69 % at 100
+    particles; ``tests/engine/test_audit.py``). A region's shares sum to its area, so only its
+    rim, about ``count^1/2`` particles, scatters: hence the power -3/4 rather than -1/2."""
+    return 0.22 * max(float(count), 1.0) ** -0.75
+
+
+def volume_drift(times, volumes, counts, tol: float) -> tuple[float, float, int, bool]:
+    """(mean, standard error, frames, judged) of the measured ``volumes`` (NaN: no bulk; over
+    ``counts`` interior particles) at ``times`` in the second half of the run
+    (``t >= t_last / 2``). The standard error is the larger of the frames' own scatter and
+    :func:`frame_volume_scatter`, over the square root of the frames (a few frames can agree
+    by chance). Judged when at least :data:`DRIFT_MIN_FRAMES` frames were measured and the
+    standard error is at most ``tol / 3`` (the module docstring says why one frame is not
+    enough)."""
+    t = np.asarray(times, float)
+    v = np.asarray(volumes, float)
+    c = np.asarray(counts, float)
+    keep = (t >= 0.5 * t[-1]) & np.isfinite(v) if len(t) else np.zeros(0, bool)
+    v, c = v[keep], c[keep]
+    k = len(v)
+    if k == 0:
+        return float("nan"), float("nan"), 0, False
+    mean = float(np.mean(v))
+    own = float(np.std(v, ddof=1)) if k > 1 else 0.0
+    se = max(own, frame_volume_scatter(float(np.mean(c)))) / np.sqrt(k)
+    return mean, se, k, bool(k >= DRIFT_MIN_FRAMES and se <= tol / 3.0)
+
+
 def interior_volume(x: np.ndarray, walls: np.ndarray, inner: np.ndarray, l0: float) -> float:
     """Mean volume per particle of the material particles ``inner`` over l0^dim, less 1
     (:func:`dual_volume` of the material ``x`` and the wall particles ``walls`` together)."""
@@ -164,7 +212,7 @@ def audit_run(run_dir: Path, leak_depth: float = 0.25, energy_tol: float = 0.02,
                            for m in summary["materials"])
     res = Audit(True, len(frames))
     e0 = scale = None
-    volumes, n_ratios = [], []
+    volumes, n_ratios, counts, times = [], [], [], []
 
     def fail(check, t, detail):
         res.passed = False
@@ -218,6 +266,8 @@ def audit_run(run_dir: Path, leak_depth: float = 0.25, energy_tol: float = 0.02,
                          count0=summary["lattice"].get("neighbor_count0"))
         # a flow in motion has no bulk to speak of (a splash or a thin sheet counts as surface)
         bulk = inner.sum() >= 0.1 * len(x)
+        counts.append(int(inner.sum()))
+        times.append(t)
         if bulk:
             volumes.append(interior_volume(x, walls, inner, l0))
             n_ratios.append(float(np.mean(n[inner]) / n0 - 1.0))
@@ -231,9 +281,15 @@ def audit_run(run_dir: Path, leak_depth: float = 0.25, energy_tol: float = 0.02,
             res.n_ratio_max = float(np.nanmax(np.abs(n_ratios)))
         else:
             res.volume_max = res.n_ratio_max = float("nan")
-        if abs(volumes[-1]) > volume_tol:  # NaN (no bulk in the last frame) passes, reported
+        drift, se, k, judged = volume_drift(times, volumes, counts, volume_tol)
+        res.volume_drift, res.volume_drift_se, res.volume_frames, res.volume_judged = drift, se, k, judged
+        # unjudged (too few frames, or too small an interior): fails only when clearly past it
+        beyond = abs(drift) > volume_tol if judged else \
+            bool(np.isfinite(drift) and abs(drift) > volume_tol + 3.0 * se)
+        if beyond:
             fail("volume", frames[-1][0], f"interior volume per particle / l0^{dim} - 1 = "
-                                          f"{volumes[-1]:+.4f} in the last frame (bound {volume_tol:g})")
+                                          f"{drift:+.4f} +- {se:.4f} (mean of {k} frames of the "
+                                          f"second half; bound {volume_tol:g})")
     return res
 
 

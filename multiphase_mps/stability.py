@@ -8,8 +8,9 @@ cells can share the machine). Its verdict:
 - ``detected``: the engine stopped the run (exit 3, with its diagnostic) and every frame written
   before the stop passes the audit;
 - ``refused``: the input was rejected before compute (exit 2, its one-line reason);
-- ``silent``: the audit fails on a written frame, whatever the exit code: a failure the engine
-  did not catch (or caught late). There must be none;
+- ``silent``: the audit fails (on a written frame, or the interior's volume drift over the second
+  half of the frames), whatever the exit code: a failure the engine did not catch (or caught
+  late). There must be none;
 - ``error``: any other exit code (a crash: a defect, counted apart).
 
 Factors (``FACTORS``): the time step as a multiple of the Courant-1 step ``l0 / U`` (fixed ``dt``

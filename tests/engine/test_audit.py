@@ -1,6 +1,8 @@
 """The frame auditor (the stability map's oracle): a clean run passes; each defect planted in the
 last frame of a copy (NaN, a particle in the floor, one beside the tank below its walls, energy
-from nowhere, a compressed bulk) is named; a particle thrown over the walls is not a leak."""
+from nowhere) or over the second half of the run (a compressed bulk) is named; a particle thrown
+over the walls is not a leak; one frame's volume estimate scatters as the auditor's noise model
+says, so that a single frame is not judged a drift."""
 import shutil
 
 import numpy as np
@@ -15,18 +17,24 @@ from multiphase_mps.run import simulate
 @pytest.fixture(scope="module")
 def clean_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("audit") / "run"
-    simulate("hydrostatic", {"l0": "0.02", "end_time": "0.3", "settle_time": "0.1", "frame_dt": "0.1"},
+    # l0 = 1 cm: an interior of a few hundred particles, enough to judge the volume drift
+    simulate("hydrostatic", {"l0": "0.01", "end_time": "0.3", "settle_time": "0.1", "frame_dt": "0.05"},
              out, progress=False, log=lambda *a, **k: None)
     return out
 
 
-def planted(clean_run, tmp_path, change):
+def planted(clean_run, tmp_path, change, second_half=False):
+    """A copy of the run with ``change`` applied to its last frame, or to every frame of the
+    second half (where the auditor measures the volume drift)."""
     out = tmp_path / "planted"
     shutil.copytree(clean_run, out)
-    path = read_pvd(out)[-1][1]
-    mesh = pv.read(str(path))
-    change(mesh)
-    mesh.save(str(path))
+    frames = read_pvd(out)
+    for t, path in (frames if second_half else frames[-1:]):
+        if t < 0.5 * frames[-1][0]:
+            continue
+        mesh = pv.read(str(path))
+        change(mesh)
+        mesh.save(str(path))
     return audit_run(out)
 
 
@@ -37,7 +45,8 @@ def material_rows(mesh):
 def test_the_clean_run_passes(clean_run):
     a = audit_run(clean_run)
     assert a.passed, a.failures
-    assert a.frames == 4 and abs(a.volume_last) < 0.01 and a.energy_excess_max <= 0.02
+    assert a.frames == 7 and abs(a.volume_last) < 0.01 and a.energy_excess_max <= 0.02
+    assert a.volume_judged and a.volume_frames == 4 and abs(a.volume_drift) < 0.01
 
 
 def nan_velocity(mesh):
@@ -48,7 +57,7 @@ def nan_velocity(mesh):
 
 def into_the_floor(mesh):
     pts = mesh.points.copy()
-    pts[material_rows(mesh)[0], 2] = -0.02  # 1 l0 under the floor face
+    pts[material_rows(mesh)[0], 2] = -0.02  # 2 l0 under the floor face
     mesh.points = pts
 
 
@@ -64,20 +73,57 @@ def energy_from_nowhere(mesh):
     mesh.point_data["velocity"] = v
 
 
-def compressed_bulk(mesh):
-    pts = mesh.points.copy()
-    rows = material_rows(mesh)
-    pts[rows, 2] *= 0.97  # the column squeezed 3 % towards the floor
-    mesh.points = pts
+def squeezed(factor):
+    def change(mesh):
+        pts = mesh.points.copy()
+        pts[material_rows(mesh), 2] *= factor  # the column squeezed towards the floor
+        mesh.points = pts
+    return change
 
 
-@pytest.mark.parametrize("change, check", [
-    (nan_velocity, "finite"), (into_the_floor, "leak"), (beside_below_the_wall_top, "leak"),
-    (energy_from_nowhere, "energy"), (compressed_bulk, "volume"),
+compressed_bulk = squeezed(0.97)
+
+
+@pytest.mark.parametrize("change, check, second_half", [
+    (nan_velocity, "finite", False), (into_the_floor, "leak", False),
+    (beside_below_the_wall_top, "leak", False), (energy_from_nowhere, "energy", False),
+    (compressed_bulk, "volume", True),
 ])
-def test_each_planted_defect_is_named(clean_run, tmp_path, change, check):
-    a = planted(clean_run, tmp_path, change)
+def test_each_planted_defect_is_named(clean_run, tmp_path, change, check, second_half):
+    a = planted(clean_run, tmp_path, change, second_half)
     assert not a.passed and check in {f["check"] for f in a.failures}, a.failures
+
+
+def test_one_frame_within_the_estimate_scatter_is_not_a_drift(clean_run, tmp_path):
+    """A 1.5 % squeeze of the last frame alone (about two scatters of one frame's estimate at a
+    coarse dam break's interior, :func:`frame_volume_scatter`) moves the drift of the four
+    measured frames by about 0.4 %: not a failure, where the last frame's value is past 1 %."""
+    a = planted(clean_run, tmp_path, squeezed(0.985))
+    assert a.volume_last < -0.01 and -0.01 < a.volume_drift < -0.002
+    assert a.passed, a.failures
+
+
+def test_one_frame_volume_estimate_scatters_as_the_noise_model_says():
+    """Regions of about 100 particles of a lattice jittered by 0.2 l0 (a disordered bulk at
+    exactly l0^2 per particle): their mean Delaunay share scatters by 0.5 to 0.7 %; the
+    auditor's model (0.22 N^-3/4) must not be below what is measured, nor far above it."""
+    from multiphase_mps.audit import dual_volume, frame_volume_scatter
+
+    rng = np.random.default_rng(1)
+    g = _square(2, 60)
+    x = g + rng.uniform(-0.2, 0.2, g.shape)
+    share = dual_volume(x)
+    R = np.sqrt(100 / np.pi)
+    means, counts = [], []
+    for _ in range(300):
+        c = rng.uniform(8 + R, 51 - R, 2)
+        sel = np.linalg.norm(x - c, axis=1) < R
+        means.append(share[sel].mean() - 1.0)
+        counts.append(sel.sum())
+    measured = float(np.std(means))
+    model = frame_volume_scatter(float(np.mean(counts)))
+    assert 0.004 < measured < 0.009
+    assert measured <= model < 1.5 * measured
 
 
 def test_a_particle_thrown_over_the_walls_is_not_a_leak(clean_run, tmp_path):
@@ -94,13 +140,16 @@ def test_a_jittered_bulk_is_judged_and_its_compression_caught(tmp_path):
     neighbourhood; the surface is where both criteria hold, so the bulk is still judged (by n
     alone it had no interior and its volume went unjudged). Measured: -0.53 % in the last frame."""
     out = tmp_path / "jittered"
-    simulate("hydrostatic", {"l0": "0.02", "end_time": "0.3", "settle_time": "0.1", "frame_dt": "0.1",
+    simulate("hydrostatic", {"l0": "0.02", "end_time": "0.3", "settle_time": "0.1", "frame_dt": "0.05",
                              "jitter": "0.2"}, out, progress=False, log=lambda *a, **k: None)
     a = audit_run(out)
     assert a.passed, a.failures
     assert np.isfinite(a.volume_last) and abs(a.volume_last) < 0.01
-    squeezed = planted(out, tmp_path, compressed_bulk)
-    assert "volume" in {f["check"] for f in squeezed.failures}, squeezed.failures
+    # at l0 = 2 cm the interior is a few dozen particles: the drift is reported, not judged,
+    # and a 3 % compression over the second half is still past the bound by three standard errors
+    assert not a.volume_judged and abs(a.volume_drift) < 0.01
+    squeezed_run = planted(out, tmp_path, compressed_bulk, second_half=True)
+    assert "volume" in {f["check"] for f in squeezed_run.failures}, squeezed_run.failures
 
 
 def _square(dim, side):

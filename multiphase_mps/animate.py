@@ -107,7 +107,7 @@ def extent(run_dir: Path, by: str) -> tuple[tuple[float, float] | None, tuple[fl
     return (lo, hi), bounds
 
 
-def _layers(frame: dict, by: str, materials: list[dict], clim) -> list[tuple[str, np.ndarray, dict]]:
+def frame_layers(frame: dict, by: str, materials: list[dict], clim) -> list[tuple[str, np.ndarray, dict]]:
     """What to draw of one frame: (actor name, points, pyvista style) for the walls and the
     particles (one actor per material with ``by="material"``, else one coloured by ``by``)."""
     wall = frame["is_boundary"] == 1
@@ -123,6 +123,12 @@ def _layers(frame: dict, by: str, materials: list[dict], clim) -> list[tuple[str
                                                  "cmap": _CMAPS[by], **dots,
                                                  "scalar_bar_args": {"title": _TITLES[by]}}))
     return layers
+
+
+def add_material_legend(plotter, materials: list[dict]) -> None:
+    """A legend of the materials' names in their :data:`PALETTE` colours."""
+    plotter.add_legend([[m["name"], PALETTE[i % len(PALETTE)]] for i, m in enumerate(materials)],
+                       face="circle", size=(0.25, 0.05 * (len(materials) + 1)))
 
 
 def animate(run_dir: Path, by: str = "material", out: Path | None = None, fps: float = 10.0) -> Path:
@@ -147,7 +153,7 @@ def animate(run_dir: Path, by: str = "material", out: Path | None = None, fps: f
     p = pv.Plotter(off_screen=True, window_size=WINDOW)
     try:
         for k, (t, path) in enumerate(read_pvd(run_dir)):
-            for name, pts, style in _layers(read_frame(path), by, materials, clim):
+            for name, pts, style in frame_layers(read_frame(path), by, materials, clim):
                 if len(pts):
                     p.add_points(pv.PolyData(pts), name=name, reset_camera=False, **style)
                 else:  # none left (the gate once removed, every particle escaped)
@@ -155,8 +161,7 @@ def animate(run_dir: Path, by: str = "material", out: Path | None = None, fps: f
             p.add_text(f"{summary.get('scenario', '')}  t = {t:.3f} s", name="title", font_size=12)
             if k == 0:
                 if by == "material":
-                    p.add_legend([[m["name"], PALETTE[i % len(PALETTE)]] for i, m in enumerate(materials)],
-                                 face="circle", size=(0.25, 0.05 * (len(materials) + 1)))
+                    add_material_legend(p, materials)
                 p.view_xz() if summary.get("dim", 2) == 2 else p.view_isometric()
                 p.reset_camera(bounds=bounds)
             writer.append_data(p.screenshot(return_img=True))

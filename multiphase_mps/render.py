@@ -23,12 +23,25 @@ def _nearest_frames(frames, times) -> list[int]:
     return sorted({int(np.argmin(np.abs(ft - t))) for t in times})
 
 
-def render_frames(run_dir: Path, times: list[float] | None = None, color_by: str = "material") -> list[Path]:
-    """Render the frames nearest to ``times`` (all frames if None) to ``run_dir/snapshots``."""
+def colouring(materials: list[dict], color_by: str = "auto") -> str:
+    """What the snapshots colour: ``color_by`` itself, or with ``"auto"`` the material where a
+    scene has several and the speed where it has one (one colour would show nothing)."""
+    if color_by != "auto":
+        return color_by
+    return "material" if len(materials) > 1 else "speed"
+
+
+def render_frames(run_dir: Path, times: list[float] | None = None, color_by: str = "auto") -> list[Path]:
+    """Render the frames nearest to ``times`` (all frames if None) to ``run_dir/snapshots``.
+
+    Coloured as :func:`colouring` says: the materials in the animations' palette with a legend
+    of their names, or pressure [Pa] or speed [m/s] over one colour range for every frame of the
+    run, so that snapshots compare (:mod:`multiphase_mps.animate`)."""
     os.environ.setdefault("PYVISTA_OFF_SCREEN", "true")
     os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
     import pyvista as pv
 
+    from .animate import add_material_legend, extent, frame_layers, materials_of
     from .output import read_frame, read_pvd
 
     run_dir = Path(run_dir)
@@ -38,21 +51,18 @@ def render_frames(run_dir: Path, times: list[float] | None = None, color_by: str
     snap.mkdir(exist_ok=True)
     summary = json.loads((run_dir / "summary.json").read_text())
     dim = summary.get("dim", 2)
+    materials = materials_of(run_dir)
+    by = colouring(materials, color_by)
+    clim, _bounds = extent(run_dir, by)
     out = []
     for k in chosen:
         t, path = frames[k]
-        f = read_frame(path)
-        pts = f["points"]
         p = pv.Plotter(off_screen=True, window_size=(1000, 700))
-        wall = f["is_boundary"] == 1
-        if wall.any():
-            p.add_points(pts[wall], color="gray", point_size=3, render_points_as_spheres=False)
-        mat = ~wall
-        if mat.any():
-            scal = f[color_by][mat] if color_by != "speed" else np.linalg.norm(f["velocity"][mat], axis=1)
-            p.add_points(pv.PolyData(pts[mat]), scalars=scal.astype(float), cmap="viridis",
-                         point_size=5, render_points_as_spheres=True,
-                         scalar_bar_args={"title": color_by})
+        for _name, pts, style in frame_layers(read_frame(path), by, materials, clim):
+            if len(pts):
+                p.add_points(pv.PolyData(pts), **style)
+        if by == "material":
+            add_material_legend(p, materials)
         p.add_text(f"{summary.get('scenario', '')}  t = {t:.3f} s", font_size=12)
         if dim == 2:
             p.view_xz()
@@ -189,7 +199,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("run_dir")
     ap.add_argument("--times", default="")
-    ap.add_argument("--color-by", default="material")
+    ap.add_argument("--color-by", default="auto", choices=("auto", "material", "pressure", "speed"))
     ap.add_argument("--pile", default="", help="summary metric holding a pile analysis to draw")
     ap.add_argument("--populations", action="store_true", help="also one panel per material")
     a = ap.parse_args(argv)

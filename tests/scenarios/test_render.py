@@ -42,3 +42,14 @@ def test_plot_of_a_mixture_draws_each_population_on_its_own(tmp_path):
                  "--set", "frame_dt=0.05", "--plot", "--quiet"])
     assert r.returncode == 0, r.stderr
     assert not list((single / "snapshots").glob("populations_*.png"))
+
+
+def test_snapshots_colour_a_one_material_scene_by_speed_and_a_mixture_by_material():
+    """One colour for the only material would show nothing of the flow; --color-by still rules."""
+    from multiphase_mps.render import colouring
+
+    water = [{"name": "water", "index": 0}]
+    mixture = water + [{"name": "grains_mu02", "index": 1}]
+    assert colouring(water) == "speed"
+    assert colouring(mixture) == "material"
+    assert colouring(water, "pressure") == "pressure" and colouring(mixture, "speed") == "speed"

@@ -69,7 +69,9 @@ class SolverConfig:
     ds_distance, ds_coefficient, ds_velocity_cap
         Pair stabilisation (:func:`~multiphase_mps.operators.dynamic_stabilization`): the pair
         distance l_DS [l0] below which it acts (1 by default, 0: off), the share of the restoring
-        velocity applied per step, and the cap on one pair's velocity change [g dt]. In a scene
+        velocity applied per step, and the cap on one pair's velocity change [g dt; under an
+        explicit step limit below the Courant step, g C l0 / U:
+        :meth:`~multiphase_mps.integrator.Simulation.stabilization_step`]. In a scene
         without gravity it does not run (measured: with a cap
         of 3 U^2/l0 dt from the capillary velocity U, the square drop rounds to a mean outline
         spread of 0.079 R instead of 0.042 to 0.056 R without it).

@@ -281,6 +281,24 @@ class Simulation:
         u = max(self.scene.velocity_scale, vmax)
         return float(min(self.cfg.courant * self.l0 / u, self.dt_explicit))
 
+    def stabilization_step(self, dt: float) -> float:
+        """The step [s] that scales the pair stabilisation's velocity cap (``ds_velocity_cap g``
+        times it): ``dt`` itself, or, in an adaptive run whose explicit limit (viscous, capillary)
+        is below the Courant step at the velocity scale U, that Courant step ``C l0 / U``.
+
+        Why: the cap was set at Courant-limited steps; under the viscous limit the step shrinks
+        (six times for the dam break with nu = 0.1 m2/s at l0 = 1 cm) and the viscous term damps
+        most of a pair's relative velocity every step, so a cap that shrinks with dt no longer
+        holds pairs apart. Measured on that dam break (stability map cell, 0.6 s): with the cap at
+        3 g dt the interior paired up (mean nearest-neighbour distance 0.74 l0 from 0.3 s on,
+        against 0.90 in the inviscid run) and its volume fell by 2.0 to 2.2 %; with the cap at
+        3 g C l0 / U (18 g dt there), 0.90 to 0.92 l0 and -0.9 to -1.1 %. Courant-limited and
+        fixed steps keep ``dt``, so those runs are unchanged bit for bit."""
+        courant_step = self.cfg.courant * self.l0 / self.scene.velocity_scale
+        if self.cfg.dt is None and self.dt_explicit < courant_step:
+            return max(dt, courant_step)
+        return dt
+
     def density_gamma(self, dt: float) -> float:
         """Weight gamma of the density-deviation source for a step of ``dt``.
 
@@ -422,7 +440,8 @@ class Simulation:
                 ops.dynamic_stabilization(mat_rows, x_n, v, a["inv_mass"], a["kind"], a["mat"],
                                           self.minimum_gradient, nl.start, nl.j,
                                           self.cfg.ds_distance * self.l0, self.cfg.ds_coefficient,
-                                          self.cfg.ds_velocity_cap * self.scene.gravity * dt, dt, dv)
+                                          self.cfg.ds_velocity_cap * self.scene.gravity
+                                          * self.stabilization_step(dt), dt, dv)
                 _add_scaled(mat_rows, v, dv, 1.0)
                 st.ledger["stabilization"] = st.ledger.get("stabilization", 0.0) + \
                     _kinetic_energy(mat_rows, a["inv_mass"], v) - ke0

@@ -40,3 +40,43 @@ def check(m):
 
 def test_dam_break_front_default_resolution():
     check(front_errors(46))
+
+
+def test_a_very_viscous_dam_break_keeps_its_particles_apart(tmp_path):
+    """nu = 0.1 m2/s at l0 = 1 cm: the viscous limit makes the step six times shorter than the
+    Courant step, and the pair stabilisation's cap (3 g per step) then scaled with it, too weak
+    against a viscous term that damps most relative velocity every step: by 0.3 s the interior
+    had paired up (mean nearest-neighbour distance 0.75 l0, against 0.90 in the inviscid run) and
+    its volume was 2 % short. With the cap at the Courant step
+    (``Simulation.stabilization_step``), measured at 0.3 s: 0.86 l0 and -0.9 %."""
+    from scipy.spatial import cKDTree
+
+    from multiphase_mps.audit import dual_volume, interior, number_density
+
+    mat = tmp_path / "honey.toml"
+    mat.write_text('model = "fluid"\n[parameters]\ndensity = { value = 1000.0, unit = "kg/m3" }\n'
+                   'kinematic_viscosity = { value = 0.1, unit = "m2/s" }\n')
+    res = simulate("dam_break", {"l0": "0.01", "end_time": "0.3", "material": str(mat)}, out=None,
+                   progress=False, log=lambda *a, **k: None)
+    assert res.status == "completed"
+    sim = res.sim
+    assert sim.stabilization_step(sim.state.dt) > 5 * sim.state.dt  # the viscous limit binds
+    a = sim.state.arrays
+    rows = a["kind"] == 0
+    x, walls = a["x"][rows], a["x"][a["kind"] == 1]
+    n, count = number_density(x, walls, sim.lattice.re, with_count=True)
+    inner = interior(x, n, sim.lattice.n0, 3 * 0.01, count=count, count0=sim.lattice.neighbor_count0)
+    assert inner.sum() > 200
+    d, _ = cKDTree(np.concatenate([x, walls])).query(x[inner], k=2)
+    assert d[:, 1].mean() > 0.82 * 0.01
+    share = dual_volume(np.concatenate([x, walls]))[: len(x)]
+    assert abs(share[inner].mean() / 0.01 ** 2 - 1) < 0.015
+
+
+def test_the_stabilisation_cap_follows_dt_where_the_courant_step_limits_it():
+    """The default dam break: the same step as before the viscous rule, bit for bit."""
+    from multiphase_mps.run import prepare
+
+    _m, _p, sim = prepare("dam_break", {})
+    assert sim.stabilization_step(sim.state.dt) == sim.state.dt
+    assert sim.stabilization_step(0.5 * sim.state.dt) == 0.5 * sim.state.dt

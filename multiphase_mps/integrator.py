@@ -287,13 +287,13 @@ class Simulation:
         is below the Courant step at the velocity scale U, that Courant step ``C l0 / U``.
 
         Why: the cap was set at Courant-limited steps; under the viscous limit the step shrinks
-        (six times for the dam break with nu = 0.1 m2/s at l0 = 1 cm) and the viscous term damps
+        (5.2 times for the dam break with nu = 0.1 m2/s at l0 = 1 cm) and the viscous term damps
         most of a pair's relative velocity every step, so a cap that shrinks with dt no longer
         holds pairs apart. Measured on that dam break (stability map cell, 0.6 s): with the cap at
-        3 g dt the interior paired up (mean nearest-neighbour distance 0.74 l0 from 0.3 s on,
-        against 0.90 in the inviscid run) and its volume fell by 2.0 to 2.2 %; with the cap at
-        3 g C l0 / U (18 g dt there), 0.90 to 0.92 l0 and -0.9 to -1.1 %. Courant-limited and
-        fixed steps keep ``dt``, so those runs are unchanged bit for bit."""
+        3 g dt the interior paired up (mean nearest-neighbour distance 0.72 to 0.75 l0 from 0.3 s
+        on, against 0.90 in the inviscid run) and its volume drifted by -2.2 %; with the cap at
+        3 g C l0 / U (15.6 g dt there), 0.86 to 0.90 l0 and -0.9 %. Courant-limited and fixed
+        steps keep ``dt``, so those runs are unchanged bit for bit."""
         courant_step = self.cfg.courant * self.l0 / self.scene.velocity_scale
         if self.cfg.dt is None and self.dt_explicit < courant_step:
             return max(dt, courant_step)

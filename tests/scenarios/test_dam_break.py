@@ -43,7 +43,7 @@ def test_dam_break_front_default_resolution():
 
 
 def test_a_very_viscous_dam_break_keeps_its_particles_apart(tmp_path):
-    """nu = 0.1 m2/s at l0 = 1 cm: the viscous limit makes the step six times shorter than the
+    """nu = 0.1 m2/s at l0 = 1 cm: the viscous limit makes the step 5.2 times shorter than the
     Courant step, and the pair stabilisation's cap (3 g per step) then scaled with it, too weak
     against a viscous term that damps most relative velocity every step: by 0.3 s the interior
     had paired up (mean nearest-neighbour distance 0.75 l0, against 0.90 in the inviscid run) and

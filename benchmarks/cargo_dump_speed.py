@@ -30,6 +30,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from _history import append_history
+
 
 def record(summary: dict, source: str, note: str = "", live: bool = False) -> dict:
     perf = summary["performance"]
@@ -125,11 +127,7 @@ def main() -> None:
             res = simulate("cargo_dump", sets, out=Path(tmp) / "run", progress=True,
                            command=["mps", "run", "cargo_dump"])
             rows.append(record(res.summary, "benchmarks/cargo_dump_speed.py", a.note, live=True))
-    out = Path(a.json)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    history = json.loads(out.read_text()) if out.exists() else []
-    history.extend(rows)
-    out.write_text(json.dumps(history, indent=1))
+    append_history(a.json, rows)
     print(f"{'status':<10}{'particles':>10}{'steps':>8}{'C':>6}{'wall [s]':>10}{'p-steps/s':>12}  note")
     for r in rows:
         print(f"{r['status']:<10}{r['particles']['total']:>10}{r['steps']:>8}{r['courant']:>6.2f}"

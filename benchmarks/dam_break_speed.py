@@ -22,10 +22,11 @@ import json
 import os
 import platform
 import subprocess
+import sys
 import time
 from pathlib import Path
 
-import sys
+from _history import append_history, commit
 
 CASES = {"~4k water (default l0 = 0.15/46)": 46, "~20k water (l0 = 0.15/100)": 100}
 
@@ -63,14 +64,6 @@ def measure_in_process(cells: int, steps: int, sets: dict[str, str], env: dict[s
 
 def _sets(items):
     return dict(item.split("=", 1) for item in items or [])
-
-
-def _commit() -> str:
-    try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                              cwd=Path(__file__).parent, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
 
 
 def main() -> None:
@@ -121,18 +114,12 @@ def main() -> None:
         print(f"\n{name} [{vname}]: ms per step by stage")
         for k, v in sorted(r["stages_ms_per_step"].items(), key=lambda kv: -kv[1]):
             print(f"  {k:<16}{v:>8.3f}")
-    out = Path(a.json)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    history = []
-    if out.exists():
-        old = json.loads(out.read_text())
-        history = old if isinstance(old, list) else [old]  # the first file held one entry
-    history.append({"machine": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
-                    "date": time.strftime("%Y-%m-%d %H:%M"),
-                    "commit": _commit(), "note": a.note, "steps": a.steps, "repeats": a.repeats,
-                    "time_ratio_compare_over_default": ratios,
-                    "cases": {f"{n} [{v}]": r for (n, v), r in best.items()}})
-    out.write_text(json.dumps(history, indent=1))
+    out = append_history(a.json, [{
+        "machine": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
+        "date": time.strftime("%Y-%m-%d %H:%M"),
+        "commit": commit(), "note": a.note, "steps": a.steps, "repeats": a.repeats,
+        "time_ratio_compare_over_default": ratios,
+        "cases": {f"{n} [{v}]": r for (n, v), r in best.items()}}])
     print(f"\nwrote {out}")
 
 

@@ -16,7 +16,6 @@ Timings compare within one run; never test thresholds.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import sys
@@ -26,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from dam_break_speed import _commit  # noqa: E402  (the same commit stamp as its history)
+from _history import append_history, commit  # noqa: E402
 
 CASES = {  # name: (scenario, settings, steps before the matrix is taken)
     "dam break 2D, ~4k water (l0 = 0.15/46)": ("dam_break", {"l0": str(0.15 / 46)}, 30),
@@ -89,16 +88,11 @@ def main() -> None:
     for r in rows:
         print(f"{r['case']:50s} {r['unknowns']:8d} {len(r['levels']):6d} {r['ms_min']['pyamg']:9.2f} "
               f"{r['ms_min']['lean']:8.2f} {r['lean_over_pyamg_min']:6.2f}  {r['bitwise_equal']}")
-    entry = {"recorded": time.strftime("%Y-%m-%d %H:%M:%S"), "commit": _commit(), "note": a.note,
+    entry = {"recorded": time.strftime("%Y-%m-%d %H:%M:%S"), "commit": commit(), "note": a.note,
              "machine": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
              "numba_threads": numba.get_num_threads(), "load_average": os.getloadavg()[0],
              "cases": rows}
-    out = Path(a.json)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    history = json.loads(out.read_text()) if out.exists() else []
-    history.append(entry)
-    out.write_text(json.dumps(history, indent=1))
-    print(f"appended to {out}")
+    print(f"appended to {append_history(a.json, [entry])}")
 
 
 if __name__ == "__main__":

@@ -1,22 +1,19 @@
 """The PySPH comparison script (``benchmarks/pysph_peer.py``): without PySPH it says so and exits
 0 (an optional comparison, never a dependency), and its equal-error interpolation is exact on a
 power law."""
-import importlib.util
 import math
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
-SCRIPT = Path(__file__).resolve().parent.parent / "benchmarks" / "pysph_peer.py"
+from tests.benchmark_scripts import load_script, script_path
+
+SCRIPT = script_path("pysph_peer")
 
 
 def _module():
-    spec = importlib.util.spec_from_file_location("pysph_peer", SCRIPT)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("pysph_peer")
 
 
 def test_without_pysph_the_script_says_so_and_exits_0(tmp_path):

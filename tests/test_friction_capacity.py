@@ -1,0 +1,38 @@
+"""The friction a resting layer can hold, plane by plane (``benchmarks/friction_capacity.py``).
+
+Analytic reference, a square lattice aligned with gravity, R rows above a plane, weights in
+rho g, l0 units:
+- a grain with m rows above it has p_h = m (Eq. 8 leaves out the grain itself);
+- a one-row pair across the plane has p_s = R - 1/2 (Eq. 9);
+- the two two-row pairs have p_s = R and R - 1.
+The lattice factor weighs the one-row pairs by 2 and each two-row pair by 1 (K = 4). So the plane
+holds 4 (R - 1/2) mu rho g l0 against the mu sigma_n = 4 R mu rho g l0 that the coulomb scaling's
+K = 4 promises: a ratio of (R - 1/2) / R. The top plane has no two-row pair from above, so 2/4.
+"""
+import pytest
+
+from tests.benchmark_scripts import load_script
+
+
+@pytest.fixture(scope="module")
+def level_layer():
+    return load_script("friction_capacity").plane_ratios(0.0, "coulomb", mu=0.4, rows=10)
+
+
+def test_each_plane_holds_what_eqs_8_and_9_give_a_lattice(level_layer):
+    ratios = level_layer["plane_ratio_floor_up"]  # plane k from the floor has R = 10 - k rows above
+    for k in range(2, 9):  # clear of the floor's grain-wall pairs
+        r = 10 - k
+        assert ratios[k] == pytest.approx((r - 0.5) / r, abs=2e-3), k
+    assert ratios[9] == pytest.approx(0.5, abs=2e-3)  # the top plane
+
+
+@pytest.mark.xfail(strict=True, reason="issue 3 note (session 15): Eq. 9 averages centre "
+                   "overburdens that leave out each grain's own half cell, so the plane R rows "
+                   "deep holds (R - 1/2)/R of mu sigma_n (0.5 at the top); a half cell on each "
+                   "overburden gives 1.000 on every interior plane but turned the mu 0.2 "
+                   "inclined-plane test at 8.8 deg into a creep, so it is not in the model")
+def test_the_coulomb_scaling_holds_mu_sigma_n_on_every_interior_plane(level_layer):
+    ratios = level_layer["plane_ratio_floor_up"]
+    for k in range(2, 9):
+        assert ratios[k] == pytest.approx(1.0, abs=0.03), k

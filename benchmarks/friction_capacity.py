@@ -34,8 +34,11 @@ from multiphase_mps.run import simulate
 
 
 def plane_ratios(tilt_deg: float, scaling: str, mu: float = 0.4, rows: int = 10, l0: float = 0.01,
-                 length: int = 120) -> dict:
-    """Per-plane ratio tau_cap / (mu_eff sigma_n) of the layer at rest (module docstring)."""
+                 length: int = 120, dim: int = 2) -> dict:
+    """Per-plane ratio tau_cap / (mu_eff sigma_n) of the layer at rest (module docstring).
+
+    3D: the layer is 4 l0 wide across the slope (the scenario's least).
+    """
     from mps_materials import granular_kernels as gk
     from mps_materials.granular import shear_neighbour_factors
 
@@ -43,7 +46,7 @@ def plane_ratios(tilt_deg: float, scaling: str, mu: float = 0.4, rows: int = 10,
         "mu": str(mu), "scaling": scaling, "tilt_deg": str(tilt_deg), "l0": str(l0),
         "layer_depth": str(rows * l0), "layer_length": str(length * l0),
         "floor_length": str(2 * length * l0), "end_time": "1e-4", "frame_dt": "1e-4",
-        "settle_time": "0"}, out=None, progress=False, log=lambda *a, **k: None)
+        "settle_time": "0", "dim": str(dim), "depth": str(4 * l0)}, out=None, progress=False, log=lambda *a, **k: None)
     sim = res.sim
     a = sim.state.arrays
     x, kind, mat, rho = a["x"], a["kind"], a["mat"], a["rho"]
@@ -88,7 +91,7 @@ def plane_ratios(tilt_deg: float, scaling: str, mu: float = 0.4, rows: int = 10,
         sigma_n = rho_g * math.cos(alpha) * (rows - k) * l0
         mu_eff = mu * (1.0 if scaling == "coulomb" else (k_wall if k == 0 else k_bulk))
         ratios.append(tau / (mu_eff * sigma_n))
-    return {"tilt_deg": tilt_deg, "scaling": scaling, "mu": mu, "rows": rows, "l0": l0,
+    return {"tilt_deg": tilt_deg, "scaling": scaling, "mu": mu, "rows": rows, "l0": l0, "dim": dim,
             "plane_ratio_floor_up": ratios, "weakest_plane": int(np.argmin(ratios)),
             "weakest_ratio": float(min(ratios))}
 
@@ -99,16 +102,19 @@ def main(argv=None) -> int:
     ap.add_argument("--scalings", default="coulomb,paper")
     ap.add_argument("--mu", type=float, default=0.4)
     ap.add_argument("--rows", type=int, default=10)
+    ap.add_argument("--dims", default="2,3")
     ap.add_argument("--out", default="benchmarks/results/friction_capacity")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     results = []
-    print(f"{'scaling':8s} {'tilt':>5s}  tau_cap / (mu_eff sigma_n), planes from the floor up")
-    for scaling in args.scalings.split(","):
-        for tilt in (float(t) for t in args.tilts.split(",")):
-            r = plane_ratios(tilt, scaling, args.mu, args.rows)
-            results.append(r)
-            print(f"{scaling:8s} {tilt:5.1f}  " + " ".join(f"{v:5.3f}" for v in r["plane_ratio_floor_up"]))
+    print(f"dim {'scaling':8s} {'tilt':>5s}  tau_cap / (mu_eff sigma_n), planes from the floor up")
+    for dim in (int(d) for d in args.dims.split(",")):
+        for scaling in args.scalings.split(","):
+            for tilt in (float(t) for t in args.tilts.split(",")):
+                r = plane_ratios(tilt, scaling, args.mu, args.rows, dim=dim)
+                results.append(r)
+                print(f"{dim:3d} {scaling:8s} {tilt:5.1f}  "
+                      + " ".join(f"{v:5.3f}" for v in r["plane_ratio_floor_up"]))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "friction_capacity.json").write_text(json.dumps(

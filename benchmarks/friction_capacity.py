@@ -46,7 +46,8 @@ def plane_ratios(tilt_deg: float, scaling: str, mu: float = 0.4, rows: int = 10,
         "mu": str(mu), "scaling": scaling, "tilt_deg": str(tilt_deg), "l0": str(l0),
         "layer_depth": str(rows * l0), "layer_length": str(length * l0),
         "floor_length": str(2 * length * l0), "end_time": "1e-4", "frame_dt": "1e-4",
-        "settle_time": "0", "dim": str(dim), "depth": str(4 * l0)}, out=None, progress=False, log=lambda *a, **k: None)
+        "settle_time": "0", "dim": str(dim), "depth": str(4 * l0)},
+        out=None, progress=False, log=lambda *a, **k: None)
     sim = res.sim
     a = sim.state.arrays
     x, kind, mat, rho = a["x"], a["kind"], a["mat"], a["rho"]

@@ -34,10 +34,11 @@ from multiphase_mps.run import simulate
 
 
 def plane_ratios(tilt_deg: float, scaling: str, mu: float = 0.4, rows: int = 10, l0: float = 0.01,
-                 length: int = 120, dim: int = 2) -> dict:
+                 length: int = 120, dim: int = 2, overburden: str = "above") -> dict:
     """Per-plane ratio tau_cap / (mu_eff sigma_n) of the layer at rest (module docstring).
 
-    3D: the layer is 4 l0 wide across the slope (the scenario's least).
+    3D: the layer is 4 l0 wide across the slope (the scenario's least). ``overburden``: the
+    granular material's parameter (``contact`` adds half of each grain's weight to Eq. 9).
     """
     from mps_materials import granular_kernels as gk
     from mps_materials.granular import shear_neighbour_factors
@@ -46,7 +47,7 @@ def plane_ratios(tilt_deg: float, scaling: str, mu: float = 0.4, rows: int = 10,
         "mu": str(mu), "scaling": scaling, "tilt_deg": str(tilt_deg), "l0": str(l0),
         "layer_depth": str(rows * l0), "layer_length": str(length * l0),
         "floor_length": str(2 * length * l0), "end_time": "1e-4", "frame_dt": "1e-4",
-        "settle_time": "0", "dim": str(dim), "depth": str(4 * l0)},
+        "settle_time": "0", "dim": str(dim), "depth": str(4 * l0), "overburden": overburden},
         out=None, progress=False, log=lambda *a, **k: None)
     sim = res.sim
     a = sim.state.arrays
@@ -70,8 +71,10 @@ def plane_ratios(tilt_deg: float, scaling: str, mu: float = 0.4, rows: int = 10,
     g_hat /= np.linalg.norm(g_hat)
     normal = np.empty((n, sim.dim))
     budget = np.empty(n)
+    # half of each grain's own weight where the material counts the overburden at the contact
+    half = np.where(grain, 0.5 * rho * g, 0.0) if overburden == "contact" else np.zeros(len(x))
     gk.friction_budget(pi, pj, n, x, rho, kind, mat, np.zeros_like(x), a["accumulated_weight"],
-                       mu_table, wall_mu_table, k_b, k_w, g_hat, 1.0, normal, budget)
+                       half, mu_table, wall_mu_table, k_b, k_w, g_hat, 1.0, normal, budget)
     # central third along the slope, each pair counted in the column of its lower particle (so
     # that every lattice offset counts once per column); planes z = k l0 (k = 0: the floor face)
     lower = np.where(x[pi, -1] < x[pj, -1], pi, pj)
@@ -92,7 +95,8 @@ def plane_ratios(tilt_deg: float, scaling: str, mu: float = 0.4, rows: int = 10,
         sigma_n = rho_g * math.cos(alpha) * (rows - k) * l0
         mu_eff = mu * (1.0 if scaling == "coulomb" else (k_wall if k == 0 else k_bulk))
         ratios.append(tau / (mu_eff * sigma_n))
-    return {"tilt_deg": tilt_deg, "scaling": scaling, "mu": mu, "rows": rows, "l0": l0, "dim": dim,
+    return {"tilt_deg": tilt_deg, "scaling": scaling, "overburden": overburden, "mu": mu,
+            "rows": rows, "l0": l0, "dim": dim,
             "plane_ratio_floor_up": ratios, "weakest_plane": int(np.argmin(ratios)),
             "weakest_ratio": float(min(ratios))}
 
@@ -104,6 +108,7 @@ def main(argv=None) -> int:
     ap.add_argument("--mu", type=float, default=0.4)
     ap.add_argument("--rows", type=int, default=10)
     ap.add_argument("--dims", default="2,3")
+    ap.add_argument("--overburden", default="above", choices=("above", "contact"))
     ap.add_argument("--out", default="benchmarks/results/friction_capacity")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
@@ -112,7 +117,7 @@ def main(argv=None) -> int:
     for dim in (int(d) for d in args.dims.split(",")):
         for scaling in args.scalings.split(","):
             for tilt in (float(t) for t in args.tilts.split(",")):
-                r = plane_ratios(tilt, scaling, args.mu, args.rows, dim=dim)
+                r = plane_ratios(tilt, scaling, args.mu, args.rows, dim=dim, overburden=args.overburden)
                 results.append(r)
                 print(f"{dim:3d} {scaling:8s} {tilt:5.1f}  "
                       + " ".join(f"{v:5.3f}" for v in r["plane_ratio_floor_up"]))

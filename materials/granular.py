@@ -58,6 +58,18 @@ lattice offsets ``o`` within ``re`` (``p_h = sigma_n / l0``); K = 4 in 2D and 7.
 ``mu = 0.1`` stands at about 22 deg. ``coulomb`` divides the friction by these factors so that
 ``mu`` is the bulk friction coefficient ``tan(phi)`` of a real sand.
 
+**The overburden a pair carries.** Eq. 8 leaves out the grain itself, so on a lattice a grain
+with m rows above it has ``p_h = m rho g`` and a pair across the plane under R rows has
+``p_s = (R - 1/2) rho g``. The plane holds (R - 1/2)/R of the ``K mu sigma_n`` that the factors
+above assume: half under the top row, 3/4 under the next (``benchmarks/friction_capacity.py``).
+With ``overburden = "contact"`` each grain adds half of its own weight, ``p_s`` is the weight
+above the contact, and every interior plane holds ``K mu sigma_n`` (the top plane 7/8: no
+two-row pair reaches over it). Measured (session 15, default cargo dump, mu 0.1, low drop, paper
+scaling, 5 s): the packing of seed 1 (jitter 0.05 l0) empties the container (4.2 % left) and
+stands at 21.0 deg (15.9 deg as written in session 12; the paper's 22.3), but seeds 0 and 2
+choke the mouth (81 and 70 % left, a tower 0.06 to 0.07 m wide at half height). The default
+stays Eq. 8 as written.
+
 Parameters
 ----------
 density : float
@@ -71,6 +83,10 @@ r_f : float
     window would take in the next lattice column.
 scaling : str
     ``paper`` (default) or ``coulomb``.
+overburden : str
+    ``above`` (default): Eq. 9 averages the p_h of Eq. 8, the weight of the grains above each
+    grain, as the paper writes it. ``contact``: each grain adds half of its own (buoyant) weight,
+    so that the pair carries the overburden at the contact between the two (see below).
 friction_sweeps : int
     Largest number of Gauss-Seidel sweeps per step, [1, 10000].
 grain_diameter : float
@@ -199,6 +215,9 @@ class Granular(MaterialModel):
                   lo=0.0, lo_open=True, hi=1.0),
         Parameter("scaling", "paper", "", "paper: Eqs. 7-11 as written; coulomb: mu is the bulk "
                   "friction tan(phi)", type=str, choices=("paper", "coulomb")),
+        Parameter("overburden", "above", "", "pair value of Eq. 9: above (the grains above each "
+                  "grain, Eq. 8 as written) or contact (plus half of each grain's own weight)",
+                  type=str, choices=("above", "contact")),
         Parameter("friction_sweeps", 100, "", "largest number of Gauss-Seidel friction sweeps per step",
                   type=int, lo=1, hi=10000),
         Parameter("grain_diameter", 0.0, "m", "physical grain diameter d_g for the drag in a liquid "
@@ -250,6 +269,10 @@ class Granular(MaterialModel):
         # the grains' fluid surroundings at x^n, found once per step by the weight pass (PREPARE)
         # and read by the drag (EXPLICIT, same step, same neighbour list and velocities)
         surroundings = {}
+        contact = tuple(m.name for m in mats if m.values["overburden"] == "contact")
+        # half of each grain's own (buoyant) weight where its material counts the overburden at
+        # the contact; written by the weight pass, read by the friction (CORRECT) of the same step
+        own_half = {}
 
         def weight_run(ctx):
             g = float(np.linalg.norm(ctx.gravity))
@@ -262,6 +285,15 @@ class Granular(MaterialModel):
             accumulated_weight(ctx.x, ctx.kind, ctx.mat, granular_mask(ctx), weight, nbr.start,
                                nbr.j, ctx.gravity, ctx.lattice.l0, r_f, ctx.accumulated_weight, ambient,
                                v=ctx.v)
+            if contact:
+                half = np.zeros(len(ctx.x))
+                for name in contact:
+                    rows = ctx.indices(name)
+                    w = weight[ctx.mat[rows]]
+                    if ambient is not None:
+                        w = w - g * ambient[rows]
+                    half[rows] = 0.5 * w
+                own_half["h"] = half
 
         def friction_run(ctx):
             nbr = ctx.nbr
@@ -279,8 +311,14 @@ class Granular(MaterialModel):
             mu = ctx.table("mu")
             wall_mu = np.array([m.wall_mu if m.kind == "granular" else 0.0
                                 for m in ctx._tables["__materials__"].values()] + [0.0])
+            if contact:
+                half = own_half["h"]
+            else:  # Eq. 9 as written: a zero half weight, kept between steps (no allocation)
+                half = own_half.get("zeros")
+                if half is None or half.shape[0] != len(ctx.x):
+                    half = own_half["zeros"] = np.zeros(len(ctx.x))
             gk.friction_budget(pi, pj, npairs, ctx.x, ctx.rho, ctx.kind, ctx.mat, ctx.acc_last,
-                               ctx.accumulated_weight, mu, wall_mu, k_bulk, k_wall, ctx.gravity / g,
+                               ctx.accumulated_weight, half, mu, wall_mu, k_bulk, k_wall, ctx.gravity / g,
                                ctx.dt, normal, budget)
             keys = np.empty(npairs, dtype=np.int64)
             sign = np.empty(npairs)
@@ -302,7 +340,8 @@ class Granular(MaterialModel):
 
         params = {"mu": {m.name: m.values["mu"] for m in mats},
                   "wall_mu": {m.name: m.wall_mu for m in mats},
-                  "r_f": r_f, "scaling": self.values["scaling"], "K_bulk": k_bulk, "K_wall": k_wall}
+                  "r_f": r_f, "scaling": self.values["scaling"], "K_bulk": k_bulk, "K_wall": k_wall,
+                  "overburden": {m.name: m.values["overburden"] for m in mats}}
         terms = []
         drag_on = bool(fluids) and any(m.values["grain_diameter"] > 0 for m in mats)
         if drag_on:

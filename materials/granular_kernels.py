@@ -209,16 +209,18 @@ def friction_pairs(dest, kind, mat, is_granular_mat, start, nbr, pi, pj):
 
 
 @njit(cache=True, parallel=True)
-def friction_budget(pi, pj, npairs, x, rho, kind, mat, acc_last, p_h, mu, wall_mu, k_bulk, k_wall,
-                    g_hat, dt, normal, budget):
+def friction_budget(pi, pj, npairs, x, rho, kind, mat, acc_last, p_h, own_half, mu, wall_mu, k_bulk,
+                    k_wall, g_hat, dt, normal, budget):
     """Per pair: unit normal e_ij and the impulse budget dt |F_f,ij| [kg/(m^2 s)] of Eq. 11.
 
     ``|F_f,ij| = mu_ij [ |rho_j a_n,j - rho_i a_n,i| + p_s,ij sin(theta_ij) ] / K`` with
     ``mu_ij = (mu_i + mu_j)/2`` (the wall's ``wall_mu`` of the grain against a wall), the first
     bracket only for a pair pressed together (``rho_j a_n,j - rho_i a_n,i < 0``), ``a`` the
-    previous step's total acceleration (zero for a wall), ``p_s,ij = (p_h,i + p_h,j)/2`` (Eq. 9),
-    ``sin(theta_ij) = |e_ij . g_hat|`` and ``K`` 1 (``paper``) or the neighbour factor
-    (``coulomb``).
+    previous step's total acceleration (zero for a wall),
+    ``p_s,ij = (p_h,i + p_h,j)/2 + (h_i + h_j)/2`` (Eq. 9; ``own_half`` h [N/m^3] is half of a
+    grain's own weight where its material counts the overburden at the contact, else 0, so that
+    Eq. 9 as written is the sum plus zero), ``sin(theta_ij) = |e_ij . g_hat|`` and ``K`` 1
+    (``paper``) or the neighbour factor (``coulomb``).
     """
     dim = x.shape[1]
     for m in prange(npairs):
@@ -250,7 +252,7 @@ def friction_budget(pi, pj, npairs, x, rho, kind, mat, acc_last, p_h, mu, wall_m
             press = rho[j] * anj - rho[i] * ani
             k = k_bulk
         inertial = -press if press < 0.0 else 0.0
-        p_s = 0.5 * (p_h[i] + p_h[j])
+        p_s = 0.5 * (p_h[i] + p_h[j]) + 0.5 * (own_half[i] + own_half[j])
         budget[m] = dt * mu_ij * (inertial + p_s * sin_t) / k
 
 

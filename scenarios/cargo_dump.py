@@ -41,10 +41,13 @@ class Params(ApparatusParams):
     material: str = param("grains_mu01", "", "material in the container (a name from `mps list`)")
     mu: float = param(None, "", "override of the friction coefficient of a granular material",
                       lo=0.0, hi=10.0, optional=True)
+    overburden: str = param(None, "", "override of a granular material's pair overburden: above "
+                            "(Eq. 8 as written) or contact (plus half the grain's own weight)",
+                            type=str, choices=("above", "contact"), optional=True)
 
 
 def build_scene(p: Params) -> Scene:
-    mat = granular_material(p.material, p.mu)
+    mat = granular_material(p.material, p.mu, p.overburden)
     return build_apparatus(p, NAME, [mat], [ParticleBlock(mat.name, fill_lattice(p), "fill")])
 
 

@@ -37,15 +37,18 @@ def material(name: str, overrides: dict | None = None):
     return load_material(name, overrides)
 
 
-def granular_material(name: str, mu: float | None):
-    """A scene material with ``--set mu=VALUE`` applied (only a granular material has ``mu``)."""
-    if mu is None:
+def granular_material(name: str, mu: float | None, overburden: str | None = None):
+    """A scene material with ``--set mu=VALUE`` and ``--set overburden=...`` applied (only a
+    granular material has them)."""
+    over = {k: v for k, v in (("mu", mu), ("overburden", overburden)) if v is not None}
+    if not over:
         return load_material(name)
     mat = load_material(name)
     if mat.kind != "granular":
-        raise InputError("mu", f"got {mu:g}: mu applies to a granular material only, and "
-                               f"{name!r} is a {mat.kind} (model {mat.model!r}); leave mu unset")
-    return load_material(name, {"mu": mu})
+        field, value = next(iter(over.items()))
+        raise InputError(field, f"got {value}: {field} applies to a granular material only, and "
+                                f"{name!r} is a {mat.kind} (model {mat.model!r}); leave {field} unset")
+    return load_material(name, over)
 
 
 def fall_velocity(height: float, g: float = 9.81) -> float:

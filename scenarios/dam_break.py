@@ -55,6 +55,9 @@ class Params(RunParams):
     material: str = param("water", "", "material of the column (a name from `mps list`)")
     mu: float = param(None, "", "override of the friction coefficient of a granular material",
                       lo=0.0, hi=10.0, optional=True)
+    overburden: str = param(None, "", "override of a granular material's pair overburden: above "
+                            "(Eq. 8 as written) or contact (plus half the grain's own weight)",
+                            type=str, choices=("above", "contact"), optional=True)
 
     def __post_init__(self):
         super().__post_init__()
@@ -84,7 +87,7 @@ def build_scene(p: Params) -> Scene:
     col_hi[0] = p.column_width
     col_hi[-1] = p.column_height
     x = jitter(block(lo, col_hi, p.l0), p.jitter * p.l0, p.seed)
-    mat = granular_material(p.material, p.mu)
+    mat = granular_material(p.material, p.mu, p.overburden)
     # the gate: a plate on the column's right face, up to a little above the column, removed at t=0
     g_lo, g_hi = lo.copy(), hi.copy()
     g_hi[-1] = min(p.column_height + 3 * p.l0, p.tank_height)

@@ -45,6 +45,9 @@ class Params(RunParams):
     mu: float = param(None, "", "override of the friction coefficient", lo=0.0, hi=10.0, optional=True)
     scaling: str = param(None, "", "override of the friction scaling (paper or coulomb)", type=str,
                          choices=("paper", "coulomb"), optional=True)
+    overburden: str = param(None, "", "override of the pair overburden: above (Eq. 8 as written) "
+                            "or contact (plus half the grain's own weight)", type=str,
+                            choices=("above", "contact"), optional=True)
     tilt_deg: float = param(10.0, "deg", "tilt alpha of the floor", lo=0.0, hi=80.0)
     initial_speed: float = param(0.0, "m/s", "initial down-slope speed of the layer", lo=0.0, hi=20.0)
     layer_length: float = param(0.2, "m", "length of the layer along the slope", lo=0.0, lo_open=True, hi=100.0)
@@ -71,6 +74,8 @@ def _material(p: Params):
         over["mu"] = p.mu
     if p.scaling is not None:
         over["scaling"] = p.scaling
+    if p.overburden is not None:
+        over["overburden"] = p.overburden
     mat = load_material(p.material)
     if mat.kind != "granular":
         raise InputError("material", f"got {p.material!r}, a {mat.kind}: the inclined plane needs a "

@@ -27,12 +27,23 @@ def test_each_plane_holds_what_eqs_8_and_9_give_a_lattice(level_layer):
     assert ratios[9] == pytest.approx(0.5, abs=2e-3)  # the top plane
 
 
-@pytest.mark.xfail(strict=True, reason="issue 3 note (session 15): Eq. 9 averages centre "
-                   "overburdens that leave out each grain's own half cell, so the plane R rows "
-                   "deep holds (R - 1/2)/R of mu sigma_n (0.5 at the top); a half cell on each "
-                   "overburden gives 1.000 on every interior plane but turned the mu 0.2 "
-                   "inclined-plane test at 8.8 deg into a creep, so it is not in the model")
+@pytest.mark.xfail(strict=True, reason="issue 3 note (session 15): with the default overburden "
+                   "(Eq. 8 as written) the plane R rows deep holds (R - 1/2)/R of mu sigma_n; "
+                   "overburden = contact holds it (below), but as the coulomb default it turned "
+                   "the mu 0.2 inclined-plane test at 8.8 deg into a creep (4.0 mm/s)")
 def test_the_coulomb_scaling_holds_mu_sigma_n_on_every_interior_plane(level_layer):
     ratios = level_layer["plane_ratio_floor_up"]
     for k in range(2, 9):
         assert ratios[k] == pytest.approx(1.0, abs=0.03), k
+
+
+def test_the_contact_overburden_holds_mu_sigma_n_on_every_interior_plane():
+    """Half of each grain's own weight on each side of Eq. 9: the one-row pair across the plane
+    under R rows carries R, the two two-row pairs R + 1/2 and R - 1/2, so the plane holds 4 R of
+    4 R; the top plane 2 x 1 + 1.5 = 3.5 of 4 (no two-row pair from above)."""
+    r = load_script("friction_capacity").plane_ratios(0.0, "coulomb", mu=0.4, rows=10,
+                                                       overburden="contact")
+    ratios = r["plane_ratio_floor_up"]
+    for k in range(2, 9):
+        assert ratios[k] == pytest.approx(1.0, abs=2e-3), k
+    assert ratios[9] == pytest.approx(0.875, abs=2e-3)

@@ -279,6 +279,7 @@ def test_plans_hold_only_the_terms_a_scene_needs():
 @pytest.mark.parametrize("values,field", [
     ({"mu": -0.1}, "mu"), ({"r_f": 0.0}, "r_f"), ({"r_f": 1.5}, "r_f"), ({"scaling": "linear"}, "scaling"),
     ({"wall_mu": -1.0}, "wall_mu"), ({"density": -5.0}, "density"), ({"friction_sweeps": 0}, "friction_sweeps"),
+    ({"overburden": "below"}, "overburden"),
 ])
 def test_bad_granular_parameters_name_the_field_and_the_range(values, field):
     with pytest.raises(InputError) as e:
@@ -296,6 +297,8 @@ def test_grains_use_the_papers_collision_model():
 @pytest.mark.parametrize("sets,field", [
     (["mu=-1"], "mu"),
     (["material=water", "mu=0.2"], "mu"),
+    (["material=water", "overburden=contact"], "overburden"),
+    (["overburden=half"], "overburden"),
     (["material=BAD_TOML"], "r_f"),
     (["material=grains_mu09"], "material"),
 ])

@@ -86,7 +86,7 @@ scaling : str
 overburden : str
     ``above`` (default): Eq. 9 averages the p_h of Eq. 8, the weight of the grains above each
     grain, as the paper writes it. ``contact``: each grain adds half of its own (buoyant) weight,
-    so that the pair carries the overburden at the contact between the two (see below).
+    so that the pair carries the overburden at the contact between the two (see above).
 friction_sweeps : int
     Largest number of Gauss-Seidel sweeps per step, [1, 10000].
 grain_diameter : float

@@ -27,9 +27,8 @@ import time
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial import cKDTree
-
-from multiphase_mps.operators import MATERIAL, WALL
+from multiphase_mps.neighbors import NeighborList
+from multiphase_mps.operators import MATERIAL
 from multiphase_mps.run import simulate
 
 
@@ -53,14 +52,14 @@ def plane_ratios(tilt_deg: float, scaling: str, mu: float = 0.4, rows: int = 10,
     a = sim.state.arrays
     x, kind, mat, rho = a["x"], a["kind"], a["mat"], a["rho"]
     grain = kind == MATERIAL
-    # the friction pairs of the engine: grain-grain once, grain-wall with the grain first
-    pairs = cKDTree(x).query_pairs(sim.lattice.re, output_type="ndarray")
-    i, j = pairs[:, 0], pairs[:, 1]
-    swap = ~grain[i]
-    i, j = np.where(swap, j, i), np.where(swap, i, j)
-    keep = grain[i] & (grain[j] | (kind[j] == WALL))
-    pi, pj = i[keep].astype(np.uint32), j[keep].astype(np.uint32)
-    n = len(pi)
+    # the engine's friction pairs: grain-grain once, grain-wall with the grain first
+    nl = NeighborList(sim.lattice.re)
+    nl.build(x)
+    pi = np.empty(int(nl.start[-1]), dtype=np.uint32)
+    pj = np.empty_like(pi)
+    n = gk.friction_pairs(np.flatnonzero(grain), kind, mat, np.array([True, False]), nl.start, nl.j,
+                          pi, pj)
+    pi, pj = pi[:n], pj[:n]
     material = sim.materials[0]
     mu_table = np.array([material.values["mu"], 0.0])
     wall_mu_table = np.array([material.wall_mu, 0.0])

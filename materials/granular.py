@@ -274,6 +274,13 @@ class Granular(MaterialModel):
         # the contact; written by the weight pass, read by the friction (CORRECT) of the same step
         own_half = {}
 
+        def half_weights(n):
+            """The per-particle half-weight buffer, kept between steps (no allocation per step)."""
+            buf = own_half.get("h")
+            if buf is None or buf.shape[0] != n:
+                buf = own_half["h"] = np.zeros(n)
+            return buf
+
         def weight_run(ctx):
             g = float(np.linalg.norm(ctx.gravity))
             weight = ctx.table("density") * g
@@ -286,14 +293,14 @@ class Granular(MaterialModel):
                                nbr.j, ctx.gravity, ctx.lattice.l0, r_f, ctx.accumulated_weight, ambient,
                                v=ctx.v)
             if contact:
-                half = np.zeros(len(ctx.x))
+                half = half_weights(len(ctx.x))
+                half[:] = 0.0
                 for name in contact:
                     rows = ctx.indices(name)
                     w = weight[ctx.mat[rows]]
                     if ambient is not None:
                         w = w - g * ambient[rows]
                     half[rows] = 0.5 * w
-                own_half["h"] = half
 
         def friction_run(ctx):
             nbr = ctx.nbr
@@ -311,12 +318,8 @@ class Granular(MaterialModel):
             mu = ctx.table("mu")
             wall_mu = np.array([m.wall_mu if m.kind == "granular" else 0.0
                                 for m in ctx._tables["__materials__"].values()] + [0.0])
-            if contact:
-                half = own_half["h"]
-            else:  # Eq. 9 as written: a zero half weight, kept between steps (no allocation)
-                half = own_half.get("zeros")
-                if half is None or half.shape[0] != len(ctx.x):
-                    half = own_half["zeros"] = np.zeros(len(ctx.x))
+            # filled by this step's weight pass; zero for Eq. 9 as written
+            half = half_weights(len(ctx.x))
             gk.friction_budget(pi, pj, npairs, ctx.x, ctx.rho, ctx.kind, ctx.mat, ctx.acc_last,
                                ctx.accumulated_weight, half, mu, wall_mu, k_bulk, k_wall, ctx.gravity / g,
                                ctx.dt, normal, budget)

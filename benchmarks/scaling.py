@@ -2,18 +2,29 @@
 
     python benchmarks/scaling.py [--steps 10] [--sizes2d 10000,30000,100000,300000]
                                  [--sizes3d 10000,30000,100000] [--json benchmarks/results/scaling.json]
+                                 [--repeats 1] [--compare-env NAME=VALUE] [--note TEXT]
 
 The scene is the water dam break (its column and tank scaled with l0 so that the particle count,
 walls included, is about the target), timed over ``--steps`` steps from the release after a
 warm-up step on a copy (compilation excluded). Reports ms per step, particle-steps per second and
 ms per step of each stage (neighbours, explicit terms, PPE assembly, set-up and solve,
 correction, the rest), and the exponent b of a least-squares fit t_step = a N^b per dimension.
+
+``--compare-env NAME=VALUE`` (e.g. ``PYTHONPATH=`` a checkout of the code before a change) also
+times every size with that environment variable, each measurement in its own process, the two
+interleaved over ``--repeats`` rounds; the best time of each size and stage is kept, and the ratio
+compare / default of the step and of each stage is reported: a before/after measured in one run on
+one machine (the rows of ``compare_rows``). Timings are for comparison within one run, never test
+thresholds.
 """
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -62,17 +73,60 @@ def fit_exponent(rows) -> float | None:
     return float(np.polyfit(n, t, 1)[0])
 
 
+def measure_in_process(target: int, dim: int, steps: int, env: dict[str, str]) -> dict:
+    """:func:`measure` in a fresh interpreter with ``env`` added to the environment."""
+    out = subprocess.run([sys.executable, __file__, "--_measure", json.dumps([target, dim, steps])],
+                         env={**os.environ, **env}, capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def best_of(runs: list[dict]) -> dict:
+    """The fastest run, with every stage at its own best over ``runs``."""
+    best = dict(min(runs, key=lambda r: r["ms_per_step"]))
+    keys = {k for r in runs for k in r["stages_ms_per_step"]}
+    best["stages_ms_per_step"] = {k: min(r["stages_ms_per_step"].get(k, 0.0) for r in runs)
+                                  for k in keys}
+    best["repeats"] = len(runs)
+    return best
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=10)
     ap.add_argument("--sizes2d", default="10000,30000,100000,300000")
     ap.add_argument("--sizes3d", default="10000,30000,100000")
     ap.add_argument("--json", default="benchmarks/results/scaling.json")
+    ap.add_argument("--repeats", type=int, default=1, help="interleaved rounds; the best is kept")
+    ap.add_argument("--compare-env", action="append", default=[], metavar="NAME=VALUE",
+                    help="also time every size with this environment variable (the 'before')")
+    ap.add_argument("--note", default="")
+    ap.add_argument("--_measure", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
-    rows = []
+    if args._measure:
+        print(json.dumps(measure(*json.loads(args._measure))))
+        return 0
+    compare = dict(item.split("=", 1) for item in args.compare_env)
+    rows, compare_rows = [], []
     for dim, sizes in ((2, args.sizes2d), (3, args.sizes3d)):
         for s in [int(float(v)) for v in sizes.split(",") if v]:
-            r = measure(s, dim, args.steps)
+            if compare or args.repeats > 1:
+                runs, before = [], []
+                for _ in range(args.repeats):
+                    runs.append(measure_in_process(s, dim, args.steps, {}))
+                    if compare:
+                        before.append(measure_in_process(s, dim, args.steps, compare))
+                r = best_of(runs)
+                if compare:
+                    b = best_of(before)
+                    b["env"] = compare
+                    b["time_ratio_compare_over_default"] = b["ms_per_step"] / r["ms_per_step"]
+                    b["stage_ratio_compare_over_default"] = {
+                        k: v / r["stages_ms_per_step"][k]
+                        for k, v in b["stages_ms_per_step"].items()
+                        if r["stages_ms_per_step"].get(k, 0.0) > 0.0}
+                    compare_rows.append(b)
+            else:
+                r = measure(s, dim, args.steps)
             rows.append(r)
             st = r["stages_ms_per_step"]
             print(f"{dim}D {r['particles']:>8d} particles: {r['ms_per_step']:9.1f} ms/step, "
@@ -81,6 +135,11 @@ def main(argv=None) -> int:
                   f"PPE assembly {st.get('ppe_assembly', 0):.1f} set-up {st.get('ppe_setup', 0):.1f} "
                   f"solve {st.get('ppe_solve', 0):.1f}, correction {st.get('correction', 0):.1f} ms",
                   flush=True)
+            if compare:
+                b = compare_rows[-1]
+                print(f"   compare {compare}: {b['ms_per_step']:9.1f} ms/step "
+                      f"({b['time_ratio_compare_over_default']:.2f} x), neighbours "
+                      f"{b['stages_ms_per_step'].get('neighbours', 0):.1f} ms", flush=True)
     exps = {f"{d}D": fit_exponent([r for r in rows if r["dim"] == d]) for d in (2, 3)}
     print("\nstage ms/step by size:")
     keys = sorted({k for r in rows for k in r["stages_ms_per_step"]},
@@ -91,7 +150,14 @@ def main(argv=None) -> int:
     print("\nfitted exponent of time per step against N: " +
           ", ".join(f"{d} {e:.3f}" if e is not None else f"{d} -" for d, e in exps.items()))
     report = {"machine": platform.platform(), "numba_threads": numba.get_num_threads(),
-              "date": time.strftime("%Y-%m-%d %H:%M:%S"), "rows": rows, "exponents": exps}
+              "date": time.strftime("%Y-%m-%d %H:%M:%S"), "rows": rows, "exponents": exps,
+              "repeats": args.repeats}
+    if args.note:
+        report["note"] = args.note
+    if compare:
+        report["compare_rows"] = compare_rows
+        report["compare_exponents"] = {f"{d}D": fit_exponent([r for r in compare_rows
+                                                              if r["dim"] == d]) for d in (2, 3)}
     Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     Path(args.json).write_text(json.dumps(report, indent=1))
     print(f"wrote {args.json}")

@@ -12,8 +12,10 @@ overflowed, the width is raised (25 % over the widest row) and the pass repeated
 ever truncated. The rows are then packed into the CSR arrays, themselves regrown with 25 %
 headroom. (One pass instead of the former count-then-fill pair computes each distance once.)
 
-The engine keeps the particle arrays sorted by cell (``cell_sort_permutation``), which makes the
-neighbours of a particle lie close in memory and the rows come out nearly sorted.
+The engine keeps the particle arrays sorted by the search cells (``cell_sort_permutation``, at
+every multigrid rebuild), which makes the neighbours of a particle lie close in memory and the
+rows come out nearly sorted; the search reads the positions copied into cell order, one
+contiguous block per run of cells, with a kernel written for each dimension.
 """
 from __future__ import annotations
 
@@ -23,7 +25,7 @@ from numba import njit, prange
 from .kernel import weight_r2
 
 
-#: cells of side re / CELL_REACH, searched CELL_REACH cells around a particle's (see _gather_pairs)
+#: cells of side re / CELL_REACH, searched CELL_REACH cells around a particle's (see _gather_pairs_2d)
 CELL_REACH = 2
 
 
@@ -68,9 +70,22 @@ def _clamp_cell(xi, origin, inv_h, ncell):
     return min(max(k, 0), ncell - 1)
 
 
+@njit(cache=True, inline="always")
+def _insert_sorted(row_j, row_w, base, m, j, w):
+    """Insert neighbour ``j`` with weight ``w`` into the sorted row ``[base, base + m)``. With the
+    particles in search-cell order the neighbours arrive in index order, so this rarely shifts."""
+    p = m
+    while p > 0 and row_j[base + p - 1] > j:
+        row_j[base + p] = row_j[base + p - 1]
+        row_w[base + p] = row_w[base + p - 1]
+        p -= 1
+    row_j[base + p] = j
+    row_w[base + p] = w
+
+
 @njit(cache=True, parallel=True)
-def _gather_pairs(x, origin, inv_h, ncell, reach, order, cell_start, re2, kmax, row_j, row_w,
-                  count):
+def _gather_pairs_2d(xs, x, origin, inv_h, ncell, reach, order, cell_start, re2, kmax, row_j,
+                     row_w, count):
     """One pass over the cells within ``reach`` cells of each particle's (cells of side
     ``re / reach``): its neighbours within ``re``, sorted by index, into its own slot
     ``[i kmax, (i+1) kmax)`` of the scratch rows, and their number into ``count[i]`` (counted past
@@ -78,48 +93,79 @@ def _gather_pairs(x, origin, inv_h, ncell, reach, order, cell_start, re2, kmax, 
 
     Cell ids are row-major with the first axis most significant, as in :func:`_cell_ids`, so the
     ``2 reach + 1`` cells along the last axis are consecutive ids and their particles one run of
-    ``order``: ``(2 reach + 1)^(d-1)`` runs per particle. Cells of half the radius (reach 2)
-    search a cube of side 2.5 re instead of 3 re: 0.58 times the candidates in 3D, 0.69 in 2D.
-    ``order`` is unsigned (uint32): numba wraps a negative signed index around, a compare and a
-    select on every ``x[j]`` read.
+    ``order``, read from ``xs`` (the positions copied into that order): a contiguous stream
+    instead of a jump to ``x[order[q]]`` for every candidate. Measured on a jittered lattice
+    (one thread): 0.67 times the time of the generic-dimension loop that read ``x[order[q]]``
+    at 23.7k particles in 2D, 0.65 at 91k in 3D, with the particles sorted by the search cells
+    (:func:`cell_sort_permutation`). ``order`` is unsigned (uint32): numba wraps a negative
+    signed index around, a compare and a select on every read.
     """
-    n, dim = x.shape
+    n = x.shape[0]
     nx, ny = ncell[0], ncell[1]
-    nz = ncell[2] if dim == 3 else 1
-    nlast = ncell[dim - 1]
     for i in prange(n):
-        ix = _clamp_cell(x[i, 0], origin[0], inv_h, nx)
-        iy = _clamp_cell(x[i, 1], origin[1], inv_h, ny)
-        iz = _clamp_cell(x[i, 2], origin[2], inv_h, nz) if dim == 3 else 0
-        ilast = iz if dim == 3 else iy
-        lo_last, hi_last = max(ilast - reach, 0), min(ilast + reach, nlast - 1)
+        xi = x[i, 0]
+        yi = x[i, 1]
+        ix = _clamp_cell(xi, origin[0], inv_h, nx)
+        iy = _clamp_cell(yi, origin[1], inv_h, ny)
+        lo_y, hi_y = max(iy - reach, 0), min(iy + reach, ny - 1)
         base = i * kmax
         m = 0
         for a in range(max(ix - reach, 0), min(ix + reach + 1, nx)):
-            b_lo, b_hi = (max(iy - reach, 0), min(iy + reach + 1, ny)) if dim == 3 else (0, 1)
-            for b in range(b_lo, b_hi):
-                # the run of cells (a, [b,] lo_last..hi_last): consecutive ids
-                row = (a * ny + b) * nz if dim == 3 else a * ny
-                for q in range(cell_start[row + lo_last], cell_start[row + hi_last + 1]):
+            row = a * ny  # the run of cells (a, lo_y..hi_y): consecutive ids
+            for q in range(cell_start[row + lo_y], cell_start[row + hi_y + 1]):
+                dx = xs[q, 0] - xi
+                dy = xs[q, 1] - yi
+                r2 = dx * dx + dy * dy
+                if r2 < re2:
                     j = order[q]
                     if j == i:
                         continue
-                    r2 = 0.0
-                    for ax in range(dim):
-                        d = x[j, ax] - x[i, ax]
-                        r2 += d * d
+                    if m < kmax:
+                        _insert_sorted(row_j, row_w, base, m, j, weight_r2(r2, re2))
+                    m += 1
+        count[i] = m
+
+
+@njit(cache=True, parallel=True)
+def _gather_pairs_3d(xs, x, origin, inv_h, ncell, reach, order, cell_start, re2, kmax, row_j,
+                     row_w, count):
+    """:func:`_gather_pairs_2d` in 3D: ``(2 reach + 1)^2`` runs of consecutive cells per particle."""
+    n = x.shape[0]
+    nx, ny, nz = ncell[0], ncell[1], ncell[2]
+    for i in prange(n):
+        xi = x[i, 0]
+        yi = x[i, 1]
+        zi = x[i, 2]
+        ix = _clamp_cell(xi, origin[0], inv_h, nx)
+        iy = _clamp_cell(yi, origin[1], inv_h, ny)
+        iz = _clamp_cell(zi, origin[2], inv_h, nz)
+        lo_z, hi_z = max(iz - reach, 0), min(iz + reach, nz - 1)
+        base = i * kmax
+        m = 0
+        for a in range(max(ix - reach, 0), min(ix + reach + 1, nx)):
+            for b in range(max(iy - reach, 0), min(iy + reach + 1, ny)):
+                row = (a * ny + b) * nz  # the run of cells (a, b, lo_z..hi_z)
+                for q in range(cell_start[row + lo_z], cell_start[row + hi_z + 1]):
+                    dx = xs[q, 0] - xi
+                    dy = xs[q, 1] - yi
+                    dz = xs[q, 2] - zi
+                    r2 = dx * dx + dy * dy + dz * dz
                     if r2 < re2:
+                        j = order[q]
+                        if j == i:
+                            continue
                         if m < kmax:
-                            # insertion into the sorted row (rows are short, nearly sorted)
-                            p = m
-                            while p > 0 and row_j[base + p - 1] > j:
-                                row_j[base + p] = row_j[base + p - 1]
-                                row_w[base + p] = row_w[base + p - 1]
-                                p -= 1
-                            row_j[base + p] = j
-                            row_w[base + p] = weight_r2(r2, re2)
+                            _insert_sorted(row_j, row_w, base, m, j, weight_r2(r2, re2))
                         m += 1
         count[i] = m
+
+
+@njit(cache=True, parallel=True)
+def _take_rows(x, order, xs):
+    """``xs[q] = x[order[q]]``: the positions in cell order."""
+    for q in prange(order.shape[0]):
+        for ax in range(x.shape[1]):
+            xs[q, ax] = x[order[q], ax]
 
 
 @njit(cache=True, parallel=True)
@@ -156,10 +202,18 @@ def _grid(x: np.ndarray, h: float):
     return lo, ncell
 
 
+def _search_cell_side(re: float) -> float:
+    return re * (1.0 + 1e-12) / CELL_REACH
+
+
 def cell_sort_permutation(x: np.ndarray, re: float) -> np.ndarray:
-    """Permutation that orders particles by cell (row-major cell id, stable within a cell)."""
-    lo, ncell = _grid(x, re)
-    cid = _cell_ids(x, lo, 1.0 / re, ncell)
+    """Permutation that orders particles by the search cells of :class:`NeighborList` (side
+    ``re / CELL_REACH``; row-major cell id, stable within a cell). In that order each run of
+    cells the search reads is a contiguous block of particles, and the neighbours of a particle
+    arrive in index order (the rows need no reordering)."""
+    h = _search_cell_side(re)
+    lo, ncell = _grid(x, h)
+    cid = _cell_ids(x, lo, 1.0 / h, ncell)
     order, _ = _counting_sort(cid, int(np.prod(ncell)))
     return order.astype(np.int64)
 
@@ -190,6 +244,7 @@ class NeighborList:
         self.row_width = 0
         self._row_j = np.empty(0, dtype=np.uint32)
         self._row_w = np.empty(0, dtype=np.float64)
+        self._xs = np.empty((0, 0))  # the positions in cell order (see _gather_pairs_2d)
 
     @property
     def n_pairs(self) -> int:
@@ -197,7 +252,7 @@ class NeighborList:
 
     def build(self, x: np.ndarray) -> None:
         n, dim = x.shape
-        h = self.re * (1.0 + 1e-12) / CELL_REACH
+        h = _search_cell_side(self.re)
         lo, ncell = _grid(x, h)
         inv_h = 1.0 / h
         cid = _cell_ids(x, lo, inv_h, ncell)
@@ -207,12 +262,16 @@ class NeighborList:
             self.start = np.zeros(n + 1, dtype=np.int64)
         if self.row_width == 0:
             self.row_width = 24 if dim == 2 else 72  # about twice the lattice's neighbours
+        if self._xs.shape != x.shape:
+            self._xs = np.empty_like(x)
+        _take_rows(x, order, self._xs)
+        gather = _gather_pairs_2d if dim == 2 else _gather_pairs_3d
         while True:
             if self._row_j.shape[0] < n * self.row_width:
                 self._row_j = np.empty(n * self.row_width, dtype=np.uint32)
                 self._row_w = np.empty(n * self.row_width, dtype=np.float64)
-            _gather_pairs(x, lo, inv_h, ncell, CELL_REACH, order, cell_start, self.re2,
-                          self.row_width, self._row_j, self._row_w, self.count)
+            gather(self._xs, x, lo, inv_h, ncell, CELL_REACH, order, cell_start, self.re2,
+                   self.row_width, self._row_j, self._row_w, self.count)
             widest = int(self.count.max()) if n else 0
             if widest <= self.row_width:
                 break

@@ -1,6 +1,6 @@
 import numpy as np
 
-from multiphase_mps.neighbors import NeighborList, cell_sort_permutation
+from multiphase_mps.neighbors import CELL_REACH, NeighborList, cell_sort_permutation
 
 
 def brute(x, re):
@@ -22,11 +22,28 @@ def test_cell_list_matches_brute_force(dim):
     assert nl.n_pairs == sum(len(r) for r in ref)
 
 
-def test_cell_sort_is_a_permutation_grouping_cells():
+def test_cell_sort_is_a_permutation_grouping_the_search_cells():
     rng = np.random.default_rng(4)
     x = rng.uniform(0, 10, size=(1000, 2))
     order = cell_sort_permutation(x, 2.1)
     assert np.array_equal(np.sort(order), np.arange(1000))
     xs = x[order]
-    cid = (np.floor((xs[:, 0] - x[:, 0].min()) / 2.1) * 1000 + np.floor((xs[:, 1] - x[:, 1].min()) / 2.1))
+    h = 2.1 / CELL_REACH  # the cells the neighbour search reads
+    cid = (np.floor((xs[:, 0] - x[:, 0].min()) / h) * 1000 + np.floor((xs[:, 1] - x[:, 1].min()) / h))
     assert np.all(np.diff(cid) >= 0)
+
+
+def test_in_search_cell_order_the_rows_match_brute_force_after_the_particles_move(dim):
+    """The engine sorts only now and then (at multigrid rebuilds): the rows must stay exact and
+    sorted by index however far the particles have moved since the sort."""
+    rng = np.random.default_rng(5)
+    x = rng.uniform(0, 8, size=(700, dim))
+    x = x[cell_sort_permutation(x, 2.1)]
+    x += rng.uniform(-1.5, 1.5, size=x.shape)  # most particles are in another cell now
+    nl = NeighborList(2.1)
+    nl.build(x)
+    ref = brute(x, 2.1)
+    for i in range(len(x)):
+        assert np.array_equal(nl.j[nl.start[i]:nl.start[i + 1]], ref[i])
+        d2 = ((x[ref[i]] - x[i]) ** 2).sum(-1)
+        assert np.allclose(nl.w[nl.start[i]:nl.start[i + 1]], (1 - d2 / 2.1 ** 2) ** 3, rtol=0, atol=1e-14)

@@ -89,8 +89,9 @@ def test_refuses_what_it_does_not_build():
 
 
 def test_a_cargo_dump_follows_the_pyamg_set_up_exactly(monkeypatch):
-    """Grains flowing out of the container for 120 steps, with a hierarchy rebuilt on most of
-    them: the same positions and velocities to the bit with either set-up."""
+    """Grains flowing out of the container for 120 steps, with the hierarchy rebuilt several times
+    on the way (9 times since the particles are kept in search-cell order): the same positions and
+    velocities to the bit with either set-up."""
     finals = []
     for lean in (True, False):
         if not lean:
@@ -101,5 +102,5 @@ def test_a_cargo_dump_follows_the_pyamg_set_up_exactly(monkeypatch):
         a = sim.state.arrays
         finals.append((a["x"].copy(), a["v"].copy(), sim.hierarchy.builds))
     (x1, v1, b1), (x2, v2, b2) = finals
-    assert b1 == b2 and b1 > 10
+    assert b1 == b2 and b1 >= 5  # several set-ups compared, not just the first
     assert np.array_equal(x1, x2) and np.array_equal(v1, v2)

@@ -9,6 +9,7 @@ fluid with a cohesive pressure of about 57 Pa that does not depend on R, and the
 """
 import functools
 
+import numpy as np
 import pytest
 
 from multiphase_mps.run import prepare, simulate
@@ -23,7 +24,7 @@ def run(**sets):
 
 @functools.lru_cache(maxsize=None)
 def round_drop(radius: float) -> dict:
-    """The round drop of radius ``radius`` at the defaults, run once for both tests below."""
+    """The round drop of radius ``radius`` at the defaults, run once for the tests below."""
     return run(radius=radius)
 
 
@@ -47,19 +48,30 @@ def test_round_drop_inside_pressure_is_laplace():
         assert abs(m["pressure_relative_error"]) <= 0.10
 
 
-@pytest.mark.xfail(strict=True, reason="multiphase issue note: the R-dependence of the inside "
-                   "pressure is not resolved above the run-to-run spread: R = 15 and 25 l0 differ by "
-                   "-0.14 to +0.52 Pa over runs that differ only by round-off or the PPE tolerance, "
-                   "against sigma (1/R1 - 1/R2) = 0.61 Pa; each drop's mean varies by about 0.3 Pa")
+#: PPE tolerances of the realizations: runs that differ only by solver round-off
+REALIZATIONS = ("1e-7", "1e-8", "1e-9", "1e-10")
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="multiphase issue note (session 16): the R-dependence of the "
+                   "inside pressure is not resolved above the run-to-run spread: over four runs "
+                   "that differ only by the PPE tolerance, p(15 l0) - p(25 l0) = 0.18 to 0.89 Pa, "
+                   "mean 0.50 Pa with a standard error of 0.16 Pa, against sigma (1/R1 - 1/R2) = "
+                   "0.61 Pa; each drop's mean moves by about 0.3 Pa")
 def test_laplace_law_holds_for_the_radius_dependent_part():
     """p_in(R1) - p_in(R2) = sigma (1/R1 - 1/R2) within 20 %: the part of the pressure that the
-    surface tension makes (the cohesive offset cancels). It passed once at 0.52 Pa (14 % low), in
-    a realization that a round-off change did not repeat (-0.14 Pa)."""
-    small, large = round_drop(0.015), round_drop(0.025)
-    expected = small["laplace_pressure"] - large["laplace_pressure"]
-    measured = small["inside_pressure"] - large["inside_pressure"]
-    assert small["pieces"] == large["pieces"] == 1
-    assert abs(measured - expected) <= 0.20 * expected
+    surface tension makes (the cohesive offset cancels), resolved: the mean over realizations
+    that differ only by round-off, with a standard error of at most a tenth of the expected
+    difference. (A single pair of runs is a coin toss: it passed at 0.52 Pa in one realization
+    and failed at -0.14 Pa in the next, so the test was moved here from the default lane.)"""
+    pairs = [(run(radius=0.015, ppe_rtol=tol), run(radius=0.025, ppe_rtol=tol))
+             for tol in REALIZATIONS]
+    assert all(small["pieces"] == large["pieces"] == 1 for small, large in pairs)
+    expected = pairs[0][0]["laplace_pressure"] - pairs[0][1]["laplace_pressure"]
+    diffs = np.array([small["inside_pressure"] - large["inside_pressure"] for small, large in pairs])
+    standard_error = diffs.std(ddof=1) / np.sqrt(len(diffs))
+    assert standard_error <= 0.10 * expected, (diffs, standard_error)
+    assert abs(diffs.mean() - expected) <= 0.20 * expected, (diffs, expected)
 
 
 def test_no_surface_tension_term_without_sigma():

@@ -73,6 +73,18 @@ def fit_exponent(rows) -> float | None:
     return float(np.polyfit(n, t, 1)[0])
 
 
+def local_exponents(rows) -> list[dict]:
+    """The exponent between each pair of consecutive sizes of one dimension. A fit over all sizes
+    leans on the smallest, whose share of PPE unknowns differs most: the 3D dam break of about
+    11k particles has 4,052 unknowns (35 %, 8 matrix entries per row), the one of 92k 43,594
+    (48 %, 16 per row), because the walls grow as N^(2/3)."""
+    rows = sorted(rows, key=lambda r: r["particles"])
+    return [{"from": a["particles"], "to": b["particles"],
+             "exponent": float(np.log(b["ms_per_step"] / a["ms_per_step"])
+                               / np.log(b["particles"] / a["particles"]))}
+            for a, b in zip(rows, rows[1:])]
+
+
 def measure_in_process(target: int, dim: int, steps: int, env: dict[str, str]) -> dict:
     """:func:`measure` in a fresh interpreter with ``env`` added to the environment."""
     out = subprocess.run([sys.executable, __file__, "--_measure", json.dumps([target, dim, steps])],
@@ -149,15 +161,21 @@ def main(argv=None) -> int:
         print(f"{k:<16}" + "".join(f"{r['stages_ms_per_step'].get(k, 0):14.2f}" for r in rows))
     print("\nfitted exponent of time per step against N: " +
           ", ".join(f"{d} {e:.3f}" if e is not None else f"{d} -" for d, e in exps.items()))
+    local = {f"{d}D": local_exponents([r for r in rows if r["dim"] == d]) for d in (2, 3)}
+    for d, pairs in local.items():
+        print(f"{d} between consecutive sizes: " +
+              ", ".join(f"{p['from']}-{p['to']} {p['exponent']:.2f}" for p in pairs))
     report = {"machine": platform.platform(), "numba_threads": numba.get_num_threads(),
               "date": time.strftime("%Y-%m-%d %H:%M:%S"), "rows": rows, "exponents": exps,
-              "repeats": args.repeats}
+              "local_exponents": local, "repeats": args.repeats}
     if args.note:
         report["note"] = args.note
     if compare:
         report["compare_rows"] = compare_rows
         report["compare_exponents"] = {f"{d}D": fit_exponent([r for r in compare_rows
                                                               if r["dim"] == d]) for d in (2, 3)}
+        report["compare_local_exponents"] = {
+            f"{d}D": local_exponents([r for r in compare_rows if r["dim"] == d]) for d in (2, 3)}
     Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     Path(args.json).write_text(json.dumps(report, indent=1))
     print(f"wrote {args.json}")

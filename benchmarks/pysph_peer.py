@@ -18,8 +18,10 @@ near the floor among particles with at least half the interior neighbour count).
 Per run: wall time (compilation excluded), particles, steps and the RMS of Z = x_front / a
 against the Koshizuka & Oka (1996) MPS curve over T <= 2.8 (``shared/reference``). The two
 curves of error against wall time are then interpolated (log-log) and compared at the errors
-both reach: our time over PySPH's. Prints a table, writes ``OUT/pysph_peer.json`` and
-``OUT/pysph_peer.png``.
+both reach: our time over PySPH's. Each point of our curve is the mean of realizations that
+differ only by the PPE tolerance (``--our-rtols``, three by default): one run's front error moves
+by 9 to 15 % with round-off alone. PySPH's explicit runs are one realization each. Prints a
+table, writes ``OUT/pysph_peer.json`` and ``OUT/pysph_peer.png``.
 
 PySPH is an optional comparison, never a dependency (``pip install pysph`` builds it in a few
 minutes; it may live in its own environment, hence ``--pysph-python``). Where it cannot be
@@ -92,13 +94,15 @@ def run_pysph(python: str, dx: float, threads: int, work: Path, timeout: float,
             "wall_time_s": d["wall_time_s"], "error": err, "T": T, "Z": Z}
 
 
-def run_ours(cells: int, threads: int, work: Path, timeout: float) -> dict:
+def run_ours(cells: int, threads: int, work: Path, timeout: float, rtol: str | None = None) -> dict:
+    """Our dam break at ``cells`` particles across the column (``rtol``: the PPE tolerance, a
+    realization that differs from the default one by solver round-off)."""
     l0 = OUR_WIDTH / cells
-    out = work / f"ours_{cells}"
+    out = work / f"ours_{cells}_{rtol or 'default'}"
     t_end = T_END / math.sqrt(2.0 * G / OUR_WIDTH)
     args = [sys.executable, "-m", "multiphase_mps.cli", "run", "dam_break", "--out", str(out),
             "--overwrite", "--quiet", "--set", f"l0={l0:.8g}", "--set", f"end_time={t_end:.6g}",
-            "--set", "frame_dt=0.05"]
+            "--set", "frame_dt=0.05"] + (["--set", f"ppe_rtol={rtol}"] if rtol else [])
     env = {**os.environ, "NUMBA_NUM_THREADS": str(threads)}
     row = {"code": "multiphase-mps", "cells": cells, "resolution": f"{cells} across"}
     try:
@@ -114,6 +118,23 @@ def run_ours(cells: int, threads: int, work: Path, timeout: float) -> dict:
             "wall_time_s": s["wall_time"], "error": m["rms_Z_vs_koshizuka_oka_mps"],
             "courant": s["solver"]["courant"], "ppe_rtol": s["solver"]["ppe_rtol"],
             "T": m["front"]["T"], "Z": m["front"]["Z"]}
+
+
+def mean_of_realizations(runs: list[dict]) -> dict:
+    """One point of our curve from the realizations of one resolution: the mean error and wall
+    time, with the error's range. A single run's front error moves by 9 to 15 % with round-off
+    alone (0.053 and 0.058 at 46 across for two particle orders), which is what a curve through
+    single runs would carry into the ratio at equal error."""
+    done = [r for r in runs if r["status"] == "completed"]
+    if not done:
+        return {**runs[0], "realizations": 0}
+    errors = [r["error"] for r in done]
+    return {**{k: v for k, v in done[0].items() if k not in ("T", "Z", "ppe_rtol")},
+            "realizations": len(done), "ppe_rtols": [r["ppe_rtol"] for r in done],
+            "error": float(sum(errors) / len(errors)), "error_min": min(errors),
+            "error_max": max(errors),
+            "wall_time_s": float(sum(r["wall_time_s"] for r in done) / len(done)),
+            "T": done[0]["T"], "Z": done[0]["Z"]}
 
 
 def time_at_error(rows: list[dict], error: float) -> float | None:
@@ -159,6 +180,9 @@ def main(argv=None) -> int:
                     help="the Python that has PySPH (default: this one)")
     ap.add_argument("--pysph-dx", default="0.03,0.02,0.015", help="PySPH particle spacings [m]")
     ap.add_argument("--ours", default="15,20,30,46,70", help="our particles across the column")
+    ap.add_argument("--our-rtols", default="1e-8,1e-9,1e-10",
+                    help="PPE tolerances of our realizations at each resolution (their mean is "
+                         "the point on our curve; see mean_of_realizations)")
     ap.add_argument("--pysph-args", default="--delta-sph",
                     help="options of PySPH's dam break for every PySPH run (default: its WCSPH "
                          "with delta-SPH, stable at the finer spacings where plain WCSPH is not)")
@@ -181,9 +205,18 @@ def main(argv=None) -> int:
             rows.append(run_pysph(args.pysph_python, dx, args.threads, work, args.timeout,
                                   args.pysph_args.split()))
             print_row(rows[-1])
+        realizations = []
         for cells in (int(v) for v in args.ours.split(",")):
-            rows.append(run_ours(cells, args.threads, work, args.timeout))
-            print_row(rows[-1])
+            runs = [run_ours(cells, args.threads, work, args.timeout, rtol)
+                    for rtol in args.our_rtols.split(",")]
+            for r in runs:
+                print_row(r)
+            realizations += runs
+            rows.append(mean_of_realizations(runs))
+            if rows[-1]["realizations"] > 1:
+                print(f"{'':<15} {'mean of ' + str(rows[-1]['realizations']):<24} error "
+                      f"{rows[-1]['error']:.4f} ({rows[-1]['error_min']:.4f} to "
+                      f"{rows[-1]['error_max']:.4f}), {rows[-1]['wall_time_s']:.2f} s", flush=True)
     ours = [r for r in rows if r["code"] == "multiphase-mps"]
     theirs = [r for r in rows if r["code"] == "pysph"]
     comparison = []
@@ -202,6 +235,8 @@ def main(argv=None) -> int:
               "pysph_args": args.pysph_args,
               "reference": "Koshizuka & Oka (1996) MPS front, RMS over T <= 2.8",
               "runs": [{k: v for k, v in r.items() if k not in ("T", "Z")} for r in rows],
+              "our_realizations": [{k: v for k, v in r.items() if k not in ("T", "Z")}
+                                   for r in realizations],
               "fronts": {f"{r['code']} {r['resolution']}": {"T": r.get("T"), "Z": r.get("Z")}
                          for r in rows if r["status"] == "completed"},
               "equal_error": comparison}

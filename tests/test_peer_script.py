@@ -34,3 +34,16 @@ def test_time_at_equal_error_interpolates_the_curve_log_log():
     assert mod.time_at_error(rows, 0.5) is None and mod.time_at_error(rows, 1e-4) is None
     failed = rows + [{"status": "failed", "wall_time_s": 1000.0, "error": None}]
     assert mod.time_at_error(failed, 0.002) == pytest.approx(50.0, rel=1e-12)
+
+
+def test_our_point_is_the_mean_of_its_realizations():
+    peer = load_script("pysph_peer")
+    runs = [{"code": "multiphase-mps", "cells": 46, "resolution": "46 across", "status": "completed",
+             "error": e, "wall_time_s": t, "ppe_rtol": r, "T": [0.0], "Z": [1.0]}
+            for e, t, r in ((0.053, 16.0, 1e-8), (0.058, 15.0, 1e-9), (0.050, 17.0, 1e-10))]
+    runs.append({"code": "multiphase-mps", "cells": 46, "resolution": "46 across",
+                 "status": "failed"})  # a failed realization does not count
+    p = peer.mean_of_realizations(runs)
+    assert p["realizations"] == 3 and p["ppe_rtols"] == [1e-8, 1e-9, 1e-10]
+    assert p["error"] == pytest.approx(0.161 / 3) and p["wall_time_s"] == pytest.approx(16.0)
+    assert (p["error_min"], p["error_max"]) == (0.050, 0.058)

@@ -1,10 +1,22 @@
-"""What the speed benchmarks share: the commit stamp of a record and the JSON history file that
-records are appended to (``benchmarks/results/*.json``: a list, oldest first)."""
+"""What the speed benchmarks share: the commit stamp of a record, the JSON history file that
+records are appended to (``benchmarks/results/*.json``: a list, oldest first), and a measurement
+run in a fresh interpreter (so that an environment variable such as ``PYTHONPATH`` or the OpenMP
+wait policy, read once at start, applies to it)."""
 from __future__ import annotations
 
 import json
+import os
 import subprocess
+import sys
 from pathlib import Path
+
+
+def measure_in_fresh_process(script: str | Path, args: list, env: dict[str, str]) -> dict:
+    """Run ``script --_measure JSON(args)`` with ``env`` added to the environment and return the
+    JSON record it prints last (the script's own measurement, see its ``--_measure``)."""
+    out = subprocess.run([sys.executable, str(script), "--_measure", json.dumps(args)],
+                         env={**os.environ, **env}, capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 def commit() -> str:

@@ -21,12 +21,11 @@ import argparse
 import json
 import os
 import platform
-import subprocess
 import sys
 import time
 from pathlib import Path
 
-from _history import append_history, commit
+from _history import append_history, commit, measure_in_fresh_process
 
 CASES = {"~4k water (default l0 = 0.15/46)": 46, "~20k water (l0 = 0.15/100)": 100}
 
@@ -57,9 +56,7 @@ def measure(cells: int, steps: int, sets: dict[str, str]) -> dict:
 
 def measure_in_process(cells: int, steps: int, sets: dict[str, str], env: dict[str, str]) -> dict:
     """:func:`measure` in a fresh interpreter with ``env`` added to the environment."""
-    out = subprocess.run([sys.executable, __file__, "--_measure", json.dumps([cells, steps, sets])],
-                         env={**os.environ, **env}, capture_output=True, text=True, check=True)
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    return measure_in_fresh_process(__file__, [cells, steps, sets], env)
 
 
 def _sets(items):

@@ -21,9 +21,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import platform
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -32,6 +30,9 @@ import numba
 import numpy as np
 
 from multiphase_mps.run import prepare
+
+sys.path.insert(0, str(Path(__file__).parent))
+from _history import measure_in_fresh_process  # noqa: E402
 
 
 def dam_break_at(target: int, dim: int):
@@ -87,9 +88,7 @@ def local_exponents(rows) -> list[dict]:
 
 def measure_in_process(target: int, dim: int, steps: int, env: dict[str, str]) -> dict:
     """:func:`measure` in a fresh interpreter with ``env`` added to the environment."""
-    out = subprocess.run([sys.executable, __file__, "--_measure", json.dumps([target, dim, steps])],
-                         env={**os.environ, **env}, capture_output=True, text=True, check=True)
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    return measure_in_fresh_process(__file__, [target, dim, steps], env)
 
 
 def best_of(runs: list[dict]) -> dict:

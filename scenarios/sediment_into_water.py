@@ -17,7 +17,12 @@ of the lattice sites, drawn at random (``seed``), holds a grain instead of water
 ``w = w0 (1 - c)^n``, w0 the settling velocity of one grain (Ferguson & Church 2004) and n the
 exponent of Rowe (1987). The top of the suspension is tracked as the 95th percentile of the
 grains' heights; its speed is fitted over the middle of the descent (from 90 % to 40 % of its
-starting height), before the grains reach the bed.
+starting height), before the grains reach the bed. Over the same window the interior (between a
+quarter and three quarters of the top's height) gives the grains' mean settling speed, the
+water's counterflow and their volume-flux balance, and the spread of the grains' vertical
+velocities (:func:`interior_settling`; none where the band holds fewer than
+:data:`MIN_INTERIOR_GRAINS` grains on average): a top that falls slower than the interior is a
+diffuse one.
 
 Both depend on the buoyancy correction of the shared pressure force
 (:mod:`multiphase_mps.buoyancy`): without it an immersed grain keeps 0.45 g of buoyant weight
@@ -44,6 +49,14 @@ NAME = "sediment_into_water"
 DESCRIPTION = "sand dumped into a water-filled tank (or a settling suspension, against Richardson-Zaki)"
 TOP_QUANTILE = 95  # [%] the suspension's top: this percentile of the grains' heights
 FIT_BAND = (0.9, 0.4)  # share of the starting top height over which the descent is fitted
+#: the suspension's interior: grains and water between these shares of the current top height
+#: (clear of the bed below and of the diffuse top above)
+INTERIOR_BAND = (0.25, 0.75)
+#: grains the band must hold on average for its figures (fewer: a few lone grains, whose speed
+#: the top gives); the grains' vertical velocities spread about as much as their mean, so one
+#: sample's mean over 10 of them scatters by about 30 %, which the window's 50 to 100 samples
+#: average down (``w_interior_se``)
+MIN_INTERIOR_GRAINS = 10
 SNAPSHOT_TIMES = (0.25, 0.5, 1.0, 2.0)
 PILE_METRIC = "pile"  # --plot draws the submerged pile (dump layout) with its fitted flanks
 
@@ -162,6 +175,19 @@ def _suspension_scene(p: Params, grains, water) -> Scene:
         r = (a["kind"] == MATERIAL) & (a["mat"] == 0)
         return float(np.percentile(a["x"][r, -1], TOP_QUANTILE))
 
+    def interior(sim, population):
+        """Rows of ``population`` (0: grains, 1: water) inside :data:`INTERIOR_BAND` of the top."""
+        a = sim.state.arrays
+        z = a["x"][:, -1]
+        top = suspension_top(sim)
+        return np.flatnonzero((a["kind"] == MATERIAL) & (a["mat"] == population)
+                              & (z > INTERIOR_BAND[0] * top) & (z < INTERIOR_BAND[1] * top))
+
+    def vertical_velocity(sim, population, stat):
+        rows = interior(sim, population)
+        w = sim.state.arrays["v"][rows, -1]
+        return float(stat(w)) if len(w) else float("nan")
+
     return Scene(
         name=NAME, dim=dim, l0=p.l0, materials=[grains, water],
         blocks=[ParticleBlock(grains.name, x[grain], "suspended grains"),
@@ -170,20 +196,67 @@ def _suspension_scene(p: Params, grains, water) -> Scene:
         domain=domain_around(lo, hi, p.l0, headroom=p.water_height), escape_above=float(hi[-1]),
         velocity_scale=fall_velocity(p.water_height),
         velocity_scale_basis=f"sqrt(2 g H), H = water height {p.water_height:g} m",
-        probes=[Probe("suspension_top", suspension_top, every=0.01)],
+        probes=[Probe("suspension_top", suspension_top, every=0.01),
+                # the interior's grains and water (mass balance and settling speed away from the
+                # top; the spread of the grains' vertical velocities about their mean)
+                Probe("interior_grain_w", lambda sim: vertical_velocity(sim, 0, np.mean), every=0.01),
+                Probe("interior_grain_w_std", lambda sim: vertical_velocity(sim, 0, np.std),
+                      every=0.01),
+                # volume fluxes through the band (every particle carries l0^dim)
+                Probe("interior_grain_flux", lambda sim: vertical_velocity(sim, 0, np.sum), every=0.01),
+                Probe("interior_grains", lambda sim: float(len(interior(sim, 0))), every=0.01),
+                Probe("interior_water_flux", lambda sim: vertical_velocity(sim, 1, np.sum), every=0.01)],
         info={"concentration": c, "tank_lo": lo, "tank_hi": hi},
     )
 
 
+def fit_window(top: np.ndarray, band=FIT_BAND) -> np.ndarray:
+    """The samples at which the top lies between ``band`` shares of its starting height."""
+    if len(top) == 0:
+        return np.zeros(0, dtype=bool)
+    return (top <= band[0] * top[0]) & (top >= band[1] * top[0])
+
+
 def settling_speed(t: np.ndarray, top: np.ndarray, band=FIT_BAND) -> float | None:
     """Speed [m/s] of the line fitted to the top's descent between ``band`` shares of its start."""
-    if len(top) < 3:
-        return None
-    z0 = top[0]
-    sel = (top <= band[0] * z0) & (top >= band[1] * z0)
+    sel = fit_window(top, band)
     if sel.sum() < 3:
         return None
     return float(-np.polyfit(t[sel], top[sel], 1)[0])
+
+
+def interior_settling(probes: dict) -> dict:
+    """The suspension's interior over the top's fit window (:func:`fit_window`).
+
+    ``w_interior``: the grains' mean settling speed there [m/s], with ``w_interior_se`` the
+    standard deviation of the samples' means over the square root of their number (a lower bound
+    of its standard error: successive samples are not independent) and ``interior_grains`` the
+    mean number of grains in the band; ``volume_flux_balance``: the
+    water's upward volume flux through the band over the grains' downward one (the sums of the
+    vertical velocities, every particle carrying ``l0^dim``), 1 when the counterflow carries back
+    the volume the grains bring down, as in a closed tank; ``grain_w_spread``: the standard
+    deviation of the grains' vertical velocities over their mean settling speed. A top that
+    falls slower than the interior's grains is a diffuse top (grains lagging behind the
+    suspension), which a quantile of the heights reads as a slower settling."""
+    t, top = probes.get("suspension_top", (np.zeros(0), np.zeros(0)))
+    sel = fit_window(top)
+    if sel.sum() < 3 or "interior_grain_w" not in probes:
+        return {"w_interior": None, "w_interior_se": None, "interior_grains": None,
+                "volume_flux_balance": None, "grain_w_spread": None}
+    w = probes["interior_grain_w"][1][sel]
+    held = np.isfinite(w)  # samples with grains in the band (a few lone grains leave it empty)
+    count = float(np.mean(probes["interior_grains"][1][sel]))
+    none = {"w_interior": None, "w_interior_se": None, "interior_grains": count,
+            "volume_flux_balance": None, "grain_w_spread": None}
+    if not held.any() or count < MIN_INTERIOR_GRAINS:
+        return none
+    wg = -float(np.mean(w[held]))
+    down = -float(np.mean(probes["interior_grain_flux"][1][sel][held]))
+    up = float(np.mean(probes["interior_water_flux"][1][sel][held]))
+    spread = float(np.mean(probes["interior_grain_w_std"][1][sel][held]))
+    return {"w_interior": wg, "w_interior_se": float(np.std(w[held]) / np.sqrt(held.sum())),
+            "interior_grains": count, "volume_flux_balance": up / down if down > 0 else None,
+            "grain_w_spread": spread / wg if wg > 0 else None}
 
 
 def postprocess(result) -> dict:
@@ -239,8 +312,12 @@ def _suspension_metrics(result) -> dict:
     x, mat = a["x"][rows], a["mat"][rows]
     zg, zw = x[mat == 0, -1], x[mat == 1, -1]
     lo, hi = sim.scene.info["tank_lo"], sim.scene.info["tank_hi"]
+    inner = interior_settling(result.probes)
+    w_rz = ref["w_richardson_zaki"]
     return {"concentration": sim.scene.info["concentration"], **ref, "w_measured": w,
-            "relative_error": (w - ref["w_richardson_zaki"]) / ref["w_richardson_zaki"] if w else None,
+            "relative_error": (w - w_rz) / w_rz if w else None, **inner,
+            "interior_relative_error": (inner["w_interior"] - w_rz) / w_rz
+            if inner["w_interior"] else None,
             "suspension_top_history": {"t": t.tolist(), "z": top.tolist()},
             "grain_height_mean": float(zg.mean()), "grain_height_max": float(zg.max()),
             "water_height_mean": float(zw.mean()),

@@ -7,7 +7,12 @@ sand): settling 0.092 m/s at 5 mm against Richardson-Zaki's 0.099 at its c = 0.0
 without the buoyancy correction), and 0.067 m/s at 2.5 mm against 0.096 at c = 0.100 (-30 %).
 Session 7 (the liquids' consistent gradient): 0.097 m/s at 5 mm (-2.7 %); with the pair
 stabilisation between the water particles it would be -53 %, so these scenes keep it off.
+Session 17 (``benchmarks/settling.py``, README "Settling against Richardson-Zaki"): -2.0 % at
+5 mm, -28.7 % at 2.5 mm; the interior's grains +3.1 % and -22.7 %, and at 5 mm -14.2 % and
++22.8 % with half and twice the time step, so most of the l0 dependence is the shorter step of
+the finer lattice.
 """
+import numpy as np
 import pytest
 
 from multiphase_mps import InputError
@@ -25,16 +30,21 @@ def run(**sets):
 @pytest.mark.slow
 def test_suspension_settles_at_the_richardson_zaki_speed():
     m = run(layout="suspension", l0=0.005, end_time=2)
-    assert abs(m["relative_error"]) <= 0.20  # the issue's bound
+    assert abs(m["relative_error"]) <= 0.20  # the issue's bound, on the top
+    assert abs(m["interior_relative_error"]) <= 0.20  # and on the grains below it
+    # continuity in the closed tank: the water's counterflow carries back the volume the grains
+    # bring down. The band's particle sums scatter by a few per cent (0.97 to 1.03 over the
+    # cases of benchmarks/settling.py but the smallest collision distance, 0.95 to 1.15).
+    assert abs(m["volume_flux_balance"] - 1.0) <= 0.05
     assert m["particles_outside_tank"] == 0
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="multiphase issue note: at l0 = 2.5 mm the cloud settles "
-                   "30 % below Richardson-Zaki (7 % at 5 mm): grain and water parcels of size l0 "
-                   "must trade places to pass, and that costs more the finer the lattice (the mean "
-                   "grain speed over the first 0.2 s drops from 0.094 to 0.080 m/s; the collision "
-                   "distance and the buoyancy correction do not change that)")
+@pytest.mark.xfail(strict=True, reason="multiphase issue note (session 17): at l0 = 2.5 mm the "
+                   "suspension's top settles 28.7 % below Richardson-Zaki (2.0 % at 5 mm); the "
+                   "settling speed grows with the time step (at 5 mm the interior's grains -14, +3 "
+                   "and +23 % at 0.25, 0.5 and 1.0 ms), and the finer lattice's Courant step is "
+                   "shorter; at 2.5 mm the top's front is also diffuse (README, benchmarks/settling.py)")
 def test_settling_speed_holds_at_a_finer_resolution():
     m = run(layout="suspension", l0=0.0025, end_time=2)
     assert abs(m["relative_error"]) <= 0.20
@@ -55,6 +65,42 @@ def test_sand_dumped_into_a_water_tank_ends_on_the_floor_under_the_water():
     assert m["grain_height_max"] < m["water_level"]
     assert m["grain_speed"]["p99_speed"] < 0.2 * 0.126
     assert m["particles_outside_tank"] == 0
+
+
+def test_interior_settling_reads_the_fit_window_of_the_top():
+    """Synthetic probes: the top falls from 0.15 m at 0.1 m/s; inside the window (90 % to 40 % of
+    the start) the grains settle at 0.08 m/s with a spread of 0.04 m/s and the water carries back
+    97 % of their volume flux; outside it everything differs, and must not count."""
+    from mps_scenarios.sediment_into_water import interior_settling, settling_speed
+
+    t = np.arange(0.0, 1.5, 0.01)
+    top = np.maximum(0.15 - 0.1 * t, 0.02)
+    inside = (top <= 0.9 * 0.15) & (top >= 0.4 * 0.15)
+    grains = 120
+    w = np.where(inside, -0.08, -0.5)
+    probes = {"suspension_top": (t, top), "interior_grain_w": (t, w),
+              "interior_grain_w_std": (t, np.where(inside, 0.04, 1.0)),
+              "interior_grain_flux": (t, grains * w),
+              "interior_water_flux": (t, np.where(inside, 0.97 * grains * 0.08, 0.0)),
+              "interior_grains": (t, np.full(t.shape, float(grains)))}
+    m = interior_settling(probes)
+    assert m["w_interior"] == pytest.approx(0.08)
+    assert m["volume_flux_balance"] == pytest.approx(0.97)
+    assert m["grain_w_spread"] == pytest.approx(0.5)
+    assert m["interior_grains"] == grains and m["w_interior_se"] == pytest.approx(0.0, abs=1e-12)
+    assert settling_speed(t, top) == pytest.approx(0.1)
+    # samples whose band held no grain (a few lone grains) are left out, not read as zero
+    gap = np.flatnonzero(inside)[::3]
+    for name in ("interior_grain_w", "interior_grain_w_std"):
+        probes[name][1][gap] = np.nan
+    for name in ("interior_grain_flux", "interior_water_flux"):
+        probes[name][1][gap] = 0.0
+    assert interior_settling(probes) == pytest.approx(m)
+    # a band of a few lone grains gives no figures
+    lone = {**probes, "interior_grains": (t, np.full(t.shape, 2.0))}
+    assert interior_settling(lone)["w_interior"] is None
+    # too short a record (the top never reaches the window): no figures rather than wrong ones
+    assert interior_settling({k: (v[0][:5], v[1][:5]) for k, v in probes.items()})["w_interior"] is None
 
 
 def test_the_dump_fills_the_tank_with_water_and_the_container_with_sand():

@@ -1,0 +1,139 @@
+"""Hindered settling of a suspension against Richardson-Zaki, over resolution, time step, concentration.
+
+    python benchmarks/settling.py [--cases NAME ...] [--jobs 2] [--end-time 2]
+        [--json benchmarks/results/settling/settling.json]
+
+The multiphase issue asks that sand dumped into water settle "at a speed that does not depend on
+l0". Each case is ``sediment_into_water --set layout=suspension`` (a 0.1 m wide tank, water 0.2 m
+deep, grains of 1 mm quartz sand on a random share of the lattice sites below 0.15 m), one
+factor changed at a time from the 5 mm base: the resolution ``l0``, the Courant number (the time
+step at a fixed ``l0``), the concentration, and the grains' friction. For each it records, from
+the scenario's metrics (``mps_scenarios.sediment_into_water``):
+
+- the speed of the suspension's top (the 95th percentile of the grains' heights, fitted from 90 %
+  to 40 % of its starting height) against Richardson-Zaki, the issue's check;
+- over the same window, the interior grains' mean settling speed (between a quarter and three
+  quarters of the top's height) against Richardson-Zaki, the balance of the water's upward volume
+  flux against the grains' downward one through that band (1 in a closed tank), and the spread of
+  the grains' vertical velocities over their mean.
+
+The time step is the adaptive Courant step (its mean is reported). A top slower than the interior
+is a diffuse top, not a slower suspension. Each case runs in its own
+process on one numba thread (``--jobs`` at a time), so the runs are the realizations a user gets;
+wall times are reported for orientation only. Prints a table and appends to the JSON history.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).parent))
+from _history import append_history, commit  # noqa: E402
+
+#: name -> scenario settings (the 5 mm base, then one factor at a time)
+CASES = {
+    "base (l0 5 mm, C 0.2, c 0.1)": {"l0": "0.005"},
+    "l0 2.5 mm": {"l0": "0.0025"},
+    "C 0.1": {"l0": "0.005", "courant": "0.1"},
+    "C 0.4": {"l0": "0.005", "courant": "0.4"},
+    "l0 2.5 mm, C 0.4 (the base's dt)": {"l0": "0.0025", "courant": "0.4"},
+    "l0 2.5 mm, c 0.03": {"l0": "0.0025", "courant": "0.4", "concentration": "0.03"},
+    "l0 2.5 mm, C 0.4, mu 0": {"l0": "0.0025", "courant": "0.4", "mu": "0"},
+    "l0 5 mm, C 0.1, mu 0": {"l0": "0.005", "courant": "0.1", "mu": "0"},
+    "l0 5 mm, C 0.4, mu 0": {"l0": "0.005", "courant": "0.4", "mu": "0"},
+    # a few lone grains (c 0.004: 2 at 5 mm, 10 at 2.5 mm): one grain's settling, w0 of
+    # Ferguson & Church, with nothing to hinder it
+    "lone grains, l0 5 mm": {"l0": "0.005", "concentration": "0.004"},
+    "lone grains, l0 5 mm, C 0.4": {"l0": "0.005", "courant": "0.4", "concentration": "0.004"},
+    "lone grains, l0 2.5 mm": {"l0": "0.0025", "concentration": "0.004"},
+}
+METRICS = ("concentration", "w_richardson_zaki", "w_measured", "relative_error", "w_interior",
+           "w_interior_se", "interior_grains", "interior_relative_error", "volume_flux_balance", "grain_w_spread",
+           "particles_outside_tank")
+
+
+def measure(sets: dict[str, str], end_time: float) -> dict:
+    """One suspension run in this process: its metrics, wall time and time step."""
+    from multiphase_mps.run import simulate
+
+    t0 = time.perf_counter()
+    res = simulate("sediment_into_water", {"layout": "suspension", "end_time": str(end_time), **sets},
+                   out=None, progress=False, log=lambda *a, **k: None)
+    wall = time.perf_counter() - t0
+    m = res.metrics
+    return {"settings": sets, "status": res.status, "wall_time_s": wall,
+            "steps": int(res.sim.state.step),
+            "dt_mean": float(res.sim.state.time / max(res.sim.state.step, 1)),
+            **{k: m.get(k) for k in METRICS}}
+
+
+def measure_in_process(sets: dict[str, str], end_time: float) -> dict:
+    env = {**os.environ, "NUMBA_NUM_THREADS": "1"}
+    out = subprocess.run([sys.executable, __file__, "--_measure", json.dumps([sets, end_time])],
+                         env=env, capture_output=True, text=True)
+    if out.returncode != 0:
+        return {"settings": sets, "status": "error", "error": out.stderr.strip().splitlines()[-1:]}
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def _pct(x) -> str:
+    return f"{100 * x:+.1f} %" if isinstance(x, (int, float)) else "-"
+
+
+def _num(x, fmt) -> str:
+    """``x`` in ``fmt`` (a width and a precision), or a dash of that width."""
+    return format(x, fmt) if isinstance(x, (int, float)) else format("-", ">" + fmt.split(".")[0])
+
+
+def table(rows: dict[str, dict]) -> str:
+    head = (f"{'case':<36}{'dt ms':>7}{'c':>7}{'RZ m/s':>8}{'top m/s':>9}{'top err':>9}"
+            f"{'inner m/s':>10}{'se':>8}{'inner err':>10}{'grains':>7}{'flux bal':>9}{'spread':>8}{'wall s':>8}")
+    lines = [head]
+    for name, r in rows.items():
+        lines.append(f"{name:<36}{_num(1e3 * r['dt_mean'] if 'dt_mean' in r else None, '7.3f')}"
+                     f"{_num(r.get('concentration'), '7.3f')}{_num(r.get('w_richardson_zaki'), '8.4f')}"
+                     f"{_num(r.get('w_measured'), '9.4f')}{_pct(r.get('relative_error')):>9}"
+                     f"{_num(r.get('w_interior'), '10.4f')}{_num(r.get('w_interior_se'), '8.4f')}"
+                     f"{_pct(r.get('interior_relative_error')):>10}{_num(r.get('interior_grains'), '7.0f')}"
+                     f"{_num(r.get('volume_flux_balance'), '9.3f')}{_num(r.get('grain_w_spread'), '8.2f')}"
+                     f"{_num(r.get('wall_time_s'), '8.0f')}")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--cases", nargs="*", default=list(CASES), help="case names (default: all)")
+    ap.add_argument("--jobs", type=int, default=2, help="runs at a time, one numba thread each")
+    ap.add_argument("--end-time", type=float, default=2.0, help="simulated seconds per run")
+    ap.add_argument("--note", default="", help="what this measurement is about (kept in the history)")
+    ap.add_argument("--json", default=str(Path(__file__).parent / "results" / "settling" / "settling.json"))
+    ap.add_argument("--_measure", help=argparse.SUPPRESS)
+    a = ap.parse_args()
+    if a._measure:
+        sets, end_time = json.loads(a._measure)
+        print(json.dumps(measure(sets, end_time)))
+        return
+    unknown = [c for c in a.cases if c not in CASES]
+    if unknown:
+        ap.error(f"unknown case {unknown[0]!r}: allowed {', '.join(repr(c) for c in CASES)}")
+    t0 = time.time()
+    with ThreadPoolExecutor(max_workers=max(1, a.jobs)) as pool:
+        results = list(pool.map(lambda c: measure_in_process(CASES[c], a.end_time), a.cases))
+    rows = dict(zip(a.cases, results))
+    print(table(rows))
+    out = append_history(a.json, [{
+        "machine": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
+        "date": time.strftime("%Y-%m-%d %H:%M"), "commit": commit(), "note": a.note,
+        "end_time": a.end_time, "jobs": a.jobs, "wall_time_s": time.time() - t0, "cases": rows}])
+    print(f"\nwrote {out}")
+
+
+if __name__ == "__main__":
+    main()

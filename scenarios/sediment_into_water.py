@@ -199,12 +199,12 @@ def _suspension_scene(p: Params, grains, water) -> Scene:
         probes=[Probe("suspension_top", suspension_top, every=0.01),
                 # the interior's grains and water (mass balance and settling speed away from the
                 # top; the spread of the grains' vertical velocities about their mean)
+                Probe("interior_grains", lambda sim: float(len(interior(sim, 0))), every=0.01),
                 Probe("interior_grain_w", lambda sim: vertical_velocity(sim, 0, np.mean), every=0.01),
                 Probe("interior_grain_w_std", lambda sim: vertical_velocity(sim, 0, np.std),
                       every=0.01),
                 # volume fluxes through the band (every particle carries l0^dim)
                 Probe("interior_grain_flux", lambda sim: vertical_velocity(sim, 0, np.sum), every=0.01),
-                Probe("interior_grains", lambda sim: float(len(interior(sim, 0))), every=0.01),
                 Probe("interior_water_flux", lambda sim: vertical_velocity(sim, 1, np.sum), every=0.01)],
         info={"concentration": c, "tank_lo": lo, "tank_hi": hi},
     )
@@ -231,25 +231,24 @@ def interior_settling(probes: dict) -> dict:
     ``w_interior``: the grains' mean settling speed there [m/s], with ``w_interior_se`` the
     standard deviation of the samples' means over the square root of their number (a lower bound
     of its standard error: successive samples are not independent) and ``interior_grains`` the
-    mean number of grains in the band; ``volume_flux_balance``: the
-    water's upward volume flux through the band over the grains' downward one (the sums of the
-    vertical velocities, every particle carrying ``l0^dim``), 1 when the counterflow carries back
-    the volume the grains bring down, as in a closed tank; ``grain_w_spread``: the standard
-    deviation of the grains' vertical velocities over their mean settling speed. A top that
-    falls slower than the interior's grains is a diffuse top (grains lagging behind the
-    suspension), which a quantile of the heights reads as a slower settling."""
+    mean number of grains in the band; ``volume_flux_balance``: the water's upward volume flux
+    through the band over the grains' downward one (the sums of the vertical velocities, every
+    particle carrying ``l0^dim``), 1 when the counterflow carries back the volume the grains
+    bring down, as in a closed tank; ``grain_w_spread``: the standard deviation of the grains'
+    vertical velocities over their mean settling speed. A top that falls slower than the
+    interior's grains is a diffuse top (grains lagging behind the suspension), which a quantile
+    of the heights reads as a slower settling. Figures that the record cannot give are None."""
+    out = dict.fromkeys(("w_interior", "w_interior_se", "interior_grains", "volume_flux_balance",
+                         "grain_w_spread"))
     t, top = probes.get("suspension_top", (np.zeros(0), np.zeros(0)))
     sel = fit_window(top)
     if sel.sum() < 3 or "interior_grain_w" not in probes:
-        return {"w_interior": None, "w_interior_se": None, "interior_grains": None,
-                "volume_flux_balance": None, "grain_w_spread": None}
+        return out
     w = probes["interior_grain_w"][1][sel]
     held = np.isfinite(w)  # samples with grains in the band (a few lone grains leave it empty)
-    count = float(np.mean(probes["interior_grains"][1][sel]))
-    none = {"w_interior": None, "w_interior_se": None, "interior_grains": count,
-            "volume_flux_balance": None, "grain_w_spread": None}
+    out["interior_grains"] = count = float(np.mean(probes["interior_grains"][1][sel]))
     if not held.any() or count < MIN_INTERIOR_GRAINS:
-        return none
+        return out
     wg = -float(np.mean(w[held]))
     down = -float(np.mean(probes["interior_grain_flux"][1][sel][held]))
     up = float(np.mean(probes["interior_water_flux"][1][sel][held]))

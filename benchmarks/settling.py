@@ -2,6 +2,7 @@
 
     python benchmarks/settling.py [--cases NAME ...] [--jobs 2] [--end-time 2]
         [--json benchmarks/results/settling/settling.json]
+    python benchmarks/settling.py --stages NAME     (writes stages.json beside --json)
 
 The multiphase issue asks that sand dumped into water settle "at a speed that does not depend on
 l0". Each case is ``sediment_into_water --set layout=suspension`` (a 0.1 m wide tank, water 0.2 m
@@ -18,9 +19,14 @@ the scenario's metrics (``mps_scenarios.sediment_into_water``):
   the grains' vertical velocities over their mean.
 
 The time step is the adaptive Courant step (its mean is reported). A top slower than the interior
-is a diffuse top, not a slower suspension. Each case runs in its own
-process on one numba thread (``--jobs`` at a time), so the runs are the realizations a user gets;
-wall times are reported for orientation only. Prints a table and appends to the JSON history.
+is a diffuse top, not a slower suspension. Each case runs in its own process on one numba thread
+(``--jobs`` at a time), so the runs are the realizations a user gets; wall times are reported for
+orientation only. Prints a table and appends to the JSON history.
+
+``--stages CASE`` instead runs one case in this process and reports what holds the interior's
+grains up, stage by stage (:func:`stage_support`): the mean vertical velocity change per second
+that each stage of the step gives the grains and the water of the interior band (drag,
+buoyancy correction, gravity, collisions, pressure correction, friction), from 0.2 to 0.7 s.
 """
 from __future__ import annotations
 
@@ -74,6 +80,113 @@ def measure(sets: dict[str, str], end_time: float) -> dict:
             **{k: m.get(k) for k in METRICS}}
 
 
+#: the step's stages, in order, as the integrator's module-level functions that end them
+STAGES = ("drag", "buoyancy", "gravity", "collision", "pressure", "friction")
+
+
+def stage_support(sets: dict[str, str], t_from: float = 0.2, t_to: float = 0.7) -> dict:
+    """The mean vertical velocity change per second [m/s2] each stage of the step gives the
+    interior band's grains and water (``INTERIOR_BAND`` of ``mps_scenarios.sediment_into_water``,
+    taken at the start of each step), over the steps from ``t_from`` to ``t_to``.
+
+    The stages are read by wrapping the integrator's stage functions (``buoyancy_correction``,
+    ``_predict``, ``collide``, the pressure correction's ``_add_scaled``, ``_advance``) for the
+    length of the run: a diagnostic that follows ``Simulation._step``'s order (its docstring),
+    not a second integrator. Keys ``grain_STAGE`` and ``water_STAGE``; ``grain_w`` and ``water_w``
+    are the band's mean vertical velocities. A scene with the pair stabilisation (another
+    ``_add_scaled`` after the pressure correction) is refused."""
+    import numpy as np
+
+    import multiphase_mps.integrator as integ
+    from mps_scenarios.sediment_into_water import INTERIOR_BAND, TOP_QUANTILE
+    from multiphase_mps.operators import MATERIAL
+    from multiphase_mps.run import prepare
+
+    _, _p, sim = prepare("sediment_into_water", {"layout": "suspension", "end_time": str(t_to + 0.1),
+                                                 **sets})
+    if sim.stabilized:
+        raise SystemExit("--stages: the pair stabilisation is on (ds_distance > 0); not supported")
+    rows, seen = {}, {}
+
+    def band():
+        a = sim.state.arrays
+        z = a["x"][:, -1]
+        material = a["kind"] == MATERIAL
+        top = np.percentile(z[material & (a["mat"] == 0)], TOP_QUANTILE)
+        inside = material & (z > INTERIOR_BAND[0] * top) & (z < INTERIOR_BAND[1] * top)
+        return {"grain": np.flatnonzero(inside & (a["mat"] == 0)),
+                "water": np.flatnonzero(inside & (a["mat"] == 1))}
+
+    def note(key, arr):
+        seen[key] = {ph: float(arr[r, -1].mean()) if len(r) else float("nan") for ph, r in rows.items()}
+
+    original = {name: getattr(integ, name) for name in
+                ("buoyancy_correction", "_predict", "collide", "_add_scaled", "_advance")}
+
+    def buoyancy(*args):
+        rows.update(band())
+        note("acc_drag", args[-1])
+        out = original["buoyancy_correction"](*args)
+        note("acc_buoyancy", args[-1])
+        return out
+
+    def predict(dest, gravity, dt, acc, v, x):
+        note("v_n", v)
+        out = original["_predict"](dest, gravity, dt, acc, v, x)
+        note("u_star", v)
+        return out
+
+    def collide(x, v, *args):
+        out = original["collide"](x, v, *args)
+        note("collided", v)
+        return out
+
+    def add_scaled(dest, v, acc, dt):
+        out = original["_add_scaled"](dest, v, acc, dt)
+        note("corrected", v)
+        return out
+
+    def advance(dest, x_n, v, dt, x):
+        note("final", v)
+        return original["_advance"](dest, x_n, v, dt, x)
+
+    per_step = []
+    try:
+        integ.buoyancy_correction, integ._predict, integ.collide = buoyancy, predict, collide
+        integ._add_scaled, integ._advance = add_scaled, advance
+        while sim.state.time < t_to:
+            dt = sim.state.dt
+            sim.step()
+            if sim.state.time <= t_from or "acc_drag" not in seen:
+                continue
+            rec = {}
+            for ph in ("grain", "water"):
+                g = {k: v[ph] for k, v in seen.items()}
+                rec.update({f"{ph}_w": g["v_n"], f"{ph}_drag": g["acc_drag"],
+                            f"{ph}_buoyancy": g["acc_buoyancy"] - g["acc_drag"],
+                            f"{ph}_gravity": (g["u_star"] - g["v_n"]) / dt - g["acc_buoyancy"],
+                            f"{ph}_collision": (g["collided"] - g["u_star"]) / dt,
+                            f"{ph}_pressure": (g["corrected"] - g["collided"]) / dt,
+                            f"{ph}_friction": (g["final"] - g["corrected"]) / dt})
+            per_step.append(rec)
+    finally:
+        for name, fn in original.items():
+            setattr(integ, name, fn)
+    keys = per_step[0].keys() if per_step else ()
+    return {"settings": sets, "steps": len(per_step), "from_s": t_from, "to_s": t_to,
+            **{k: float(np.nanmean([r[k] for r in per_step])) for k in keys}}
+
+
+def stage_table(r: dict) -> str:
+    lines = [f"{'stage':<12}{'grains m/s2':>13}{'water m/s2':>12}"]
+    lines += [f"{st:<12}{r[f'grain_{st}']:>13.3f}{r[f'water_{st}']:>12.3f}" for st in STAGES]
+    lines.append(f"{'sum':<12}{sum(r[f'grain_{st}'] for st in STAGES):>13.3f}"
+                 f"{sum(r[f'water_{st}'] for st in STAGES):>12.3f}")
+    lines.append(f"mean vertical velocity: grains {r['grain_w']:.4f} m/s, water {r['water_w']:.4f} m/s "
+                 f"({r['steps']} steps from {r['from_s']} to {r['to_s']} s)")
+    return "\n".join(lines)
+
+
 def measure_in_process(sets: dict[str, str], end_time: float) -> dict:
     env = {**os.environ, "NUMBA_NUM_THREADS": "1"}
     out = subprocess.run([sys.executable, __file__, "--_measure", json.dumps([sets, end_time])],
@@ -114,15 +227,24 @@ def main() -> None:
     ap.add_argument("--end-time", type=float, default=2.0, help="simulated seconds per run")
     ap.add_argument("--note", default="", help="what this measurement is about (kept in the history)")
     ap.add_argument("--json", default=str(Path(__file__).parent / "results" / "settling" / "settling.json"))
+    ap.add_argument("--stages", metavar="CASE", help="one case's stage-by-stage support (this process)")
     ap.add_argument("--_measure", help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a._measure:
         sets, end_time = json.loads(a._measure)
         print(json.dumps(measure(sets, end_time)))
         return
-    unknown = [c for c in a.cases if c not in CASES]
+    unknown = [c for c in a.cases + ([a.stages] if a.stages else []) if c not in CASES]
     if unknown:
         ap.error(f"unknown case {unknown[0]!r}: allowed {', '.join(repr(c) for c in CASES)}")
+    if a.stages:
+        r = stage_support(CASES[a.stages])
+        print(f"{a.stages}:\n{stage_table(r)}")
+        out = append_history(Path(a.json).with_name("stages.json"), [{
+            "date": time.strftime("%Y-%m-%d %H:%M"), "commit": commit(), "note": a.note,
+            "case": a.stages, **r}])
+        print(f"\nwrote {out}")
+        return
     t0 = time.time()
     with ThreadPoolExecutor(max_workers=max(1, a.jobs)) as pool:
         results = list(pool.map(lambda c: measure_in_process(CASES[c], a.end_time), a.cases))

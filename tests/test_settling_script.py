@@ -39,3 +39,24 @@ def test_one_coarse_case_runs_end_to_end():
     assert r["steps"] > 0 and 0 < r["dt_mean"] < 0.01
     assert r["concentration"] > 0 and r["w_richardson_zaki"] > 0
     json.dumps(r)  # a JSON record
+
+
+def test_stage_support_attributes_each_velocity_change_to_its_stage():
+    """A coarse suspension (l0 = 1 cm), 0.05 to 0.25 s: gravity comes out as exactly -g for grains
+    and water alike (the wrappers sit where the step applies it), the buoyancy correction acts on
+    the heavy grains only and downwards (the pair density pushes an immersed grain up too hard,
+    README "Buoyancy correction"), and the drag holds the settling grains up while its reaction
+    pushes the water down. The integrator's functions are restored afterwards."""
+    import multiphase_mps.integrator as integ
+
+    settling = load_script("settling")
+    before = integ._predict
+    r = settling.stage_support({"l0": "0.01"}, t_from=0.05, t_to=0.25)
+    assert integ._predict is before
+    assert r["steps"] > 10
+    for ph in ("grain", "water"):
+        assert abs(r[f"{ph}_gravity"] + 9.81) < 1e-9
+    assert r["water_buoyancy"] == 0.0 and r["grain_buoyancy"] < 0.0
+    assert r["grain_w"] < 0.0 < r["water_w"]  # the grains settle, the water rises
+    assert r["grain_drag"] > 0.0 > r["water_drag"]
+    assert "grain_friction" in r and "drag" in settling.stage_table(r)

@@ -50,7 +50,7 @@ CASES = {
     "C 0.1": {"l0": "0.005", "courant": "0.1"},
     "C 0.4": {"l0": "0.005", "courant": "0.4"},
     "l0 2.5 mm, C 0.4 (the base's dt)": {"l0": "0.0025", "courant": "0.4"},
-    "l0 2.5 mm, c 0.03": {"l0": "0.0025", "courant": "0.4", "concentration": "0.03"},
+    "l0 2.5 mm, C 0.4, c 0.03": {"l0": "0.0025", "courant": "0.4", "concentration": "0.03"},
     "l0 2.5 mm, C 0.4, mu 0": {"l0": "0.0025", "courant": "0.4", "mu": "0"},
     "l0 5 mm, C 0.1, mu 0": {"l0": "0.005", "courant": "0.1", "mu": "0"},
     "l0 5 mm, C 0.4, mu 0": {"l0": "0.005", "courant": "0.4", "mu": "0"},
@@ -61,8 +61,8 @@ CASES = {
     "lone grains, l0 2.5 mm": {"l0": "0.0025", "concentration": "0.004"},
 }
 METRICS = ("concentration", "w_richardson_zaki", "w_measured", "relative_error", "w_interior",
-           "w_interior_se", "interior_grains", "interior_relative_error", "volume_flux_balance", "grain_w_spread",
-           "particles_outside_tank")
+           "w_interior_se", "interior_grains", "interior_relative_error", "volume_flux_balance",
+           "grain_w_spread", "particles_outside_tank")
 
 
 def measure(sets: dict[str, str], end_time: float) -> dict:
@@ -207,7 +207,8 @@ def _num(x, fmt) -> str:
 
 def table(rows: dict[str, dict]) -> str:
     head = (f"{'case':<36}{'dt ms':>7}{'c':>7}{'RZ m/s':>8}{'top m/s':>9}{'top err':>9}"
-            f"{'inner m/s':>10}{'se':>8}{'inner err':>10}{'grains':>7}{'flux bal':>9}{'spread':>8}{'wall s':>8}")
+            f"{'inner m/s':>10}{'se':>8}{'inner err':>10}{'grains':>7}{'flux bal':>9}{'spread':>8}"
+            f"{'wall s':>8}")
     lines = [head]
     for name, r in rows.items():
         lines.append(f"{name:<36}{_num(1e3 * r['dt_mean'] if 'dt_mean' in r else None, '7.3f')}"

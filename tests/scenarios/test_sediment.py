@@ -34,7 +34,7 @@ def test_suspension_settles_at_the_richardson_zaki_speed():
     assert abs(m["interior_relative_error"]) <= 0.20  # and on the grains below it
     # continuity in the closed tank: the water's counterflow carries back the volume the grains
     # bring down. The band's particle sums scatter by a few per cent (0.97 to 1.03 over the
-    # cases of benchmarks/settling.py but the smallest collision distance, 0.95 to 1.15).
+    # suspension cases of benchmarks/settling.py, session 17).
     assert abs(m["volume_flux_balance"] - 1.0) <= 0.05
     assert m["particles_outside_tank"] == 0
 

@@ -41,7 +41,7 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _history import append_history, commit  # noqa: E402
+from _history import append_history, commit, measure_in_fresh_process  # noqa: E402
 
 #: name -> scenario settings (the 5 mm base, then one factor at a time)
 CASES = {
@@ -98,8 +98,7 @@ def stage_support(sets: dict[str, str], t_from: float = 0.2, t_to: float = 0.7) 
     import numpy as np
 
     import multiphase_mps.integrator as integ
-    from mps_scenarios.sediment_into_water import INTERIOR_BAND, TOP_QUANTILE
-    from multiphase_mps.operators import MATERIAL
+    from mps_scenarios.sediment_into_water import interior_rows
     from multiphase_mps.run import prepare
 
     _, _p, sim = prepare("sediment_into_water", {"layout": "suspension", "end_time": str(t_to + 0.1),
@@ -109,13 +108,8 @@ def stage_support(sets: dict[str, str], t_from: float = 0.2, t_to: float = 0.7) 
     rows, seen = {}, {}
 
     def band():
-        a = sim.state.arrays
-        z = a["x"][:, -1]
-        material = a["kind"] == MATERIAL
-        top = np.percentile(z[material & (a["mat"] == 0)], TOP_QUANTILE)
-        inside = material & (z > INTERIOR_BAND[0] * top) & (z < INTERIOR_BAND[1] * top)
-        return {"grain": np.flatnonzero(inside & (a["mat"] == 0)),
-                "water": np.flatnonzero(inside & (a["mat"] == 1))}
+        rows = interior_rows(sim.state.arrays)
+        return {"grain": rows[0], "water": rows[1]}
 
     def note(key, arr):
         seen[key] = {ph: float(arr[r, -1].mean()) if len(r) else float("nan") for ph, r in rows.items()}
@@ -188,12 +182,12 @@ def stage_table(r: dict) -> str:
 
 
 def measure_in_process(sets: dict[str, str], end_time: float) -> dict:
-    env = {**os.environ, "NUMBA_NUM_THREADS": "1"}
-    out = subprocess.run([sys.executable, __file__, "--_measure", json.dumps([sets, end_time])],
-                         env=env, capture_output=True, text=True)
-    if out.returncode != 0:
-        return {"settings": sets, "status": "error", "error": out.stderr.strip().splitlines()[-1:]}
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    """:func:`measure` in a fresh interpreter on one numba thread; a case that fails is recorded
+    with its last error line instead of ending the benchmark."""
+    try:
+        return measure_in_fresh_process(__file__, [sets, end_time], {"NUMBA_NUM_THREADS": "1"})
+    except subprocess.CalledProcessError as e:
+        return {"settings": sets, "status": "error", "error": e.stderr.strip().splitlines()[-1:]}
 
 
 def _pct(x) -> str:

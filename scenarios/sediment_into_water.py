@@ -171,21 +171,18 @@ def _suspension_scene(p: Params, grains, water) -> Scene:
     c = float(grain.sum() / max(np.sum(x[:, -1] < p.suspension_height), 1))
 
     def suspension_top(sim):
-        a = sim.state.arrays
-        r = (a["kind"] == MATERIAL) & (a["mat"] == 0)
-        return float(np.percentile(a["x"][r, -1], TOP_QUANTILE))
+        return top_height(sim.state.arrays)
+
+    band = {"step": None}
 
     def interior(sim, population):
-        """Rows of ``population`` (0: grains, 1: water) inside :data:`INTERIOR_BAND` of the top."""
-        a = sim.state.arrays
-        z = a["x"][:, -1]
-        top = suspension_top(sim)
-        return np.flatnonzero((a["kind"] == MATERIAL) & (a["mat"] == population)
-                              & (z > INTERIOR_BAND[0] * top) & (z < INTERIOR_BAND[1] * top))
+        """:func:`interior_rows` of ``population``, found once per sample for all the probes."""
+        if band["step"] != sim.state.step:
+            band.update(interior_rows(sim.state.arrays), step=sim.state.step)
+        return band[population]
 
     def vertical_velocity(sim, population, stat):
-        rows = interior(sim, population)
-        w = sim.state.arrays["v"][rows, -1]
+        w = sim.state.arrays["v"][interior(sim, population), -1]
         return float(stat(w)) if len(w) else float("nan")
 
     return Scene(
@@ -208,6 +205,20 @@ def _suspension_scene(p: Params, grains, water) -> Scene:
                 Probe("interior_water_flux", lambda sim: vertical_velocity(sim, 1, np.sum), every=0.01)],
         info={"concentration": c, "tank_lo": lo, "tank_hi": hi},
     )
+
+
+def top_height(arrays) -> float:
+    """The suspension's top [m]: the :data:`TOP_QUANTILE` percentile of the grains' heights."""
+    grain = (arrays["kind"] == MATERIAL) & (arrays["mat"] == 0)
+    return float(np.percentile(arrays["x"][grain, -1], TOP_QUANTILE))
+
+
+def interior_rows(arrays) -> dict:
+    """Rows of the grains (key 0) and the water (key 1) inside :data:`INTERIOR_BAND` of the top."""
+    z = arrays["x"][:, -1]
+    top = top_height(arrays)
+    inside = (arrays["kind"] == MATERIAL) & (z > INTERIOR_BAND[0] * top) & (z < INTERIOR_BAND[1] * top)
+    return {pop: np.flatnonzero(inside & (arrays["mat"] == pop)) for pop in (0, 1)}
 
 
 def fit_window(top: np.ndarray, band=FIT_BAND) -> np.ndarray:

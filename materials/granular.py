@@ -35,7 +35,9 @@ material (incompressible packing) and add two terms (Kim et al., section 2; meth
    already holds gravity and pressure, so a grain at rest is held by static friction: each
    pair's impulse ``dt |F_f,ij|`` is a budget that may cancel the pair's sliding but never
    reverse it, equal and opposite on the pair, resolved by projected Gauss-Seidel sweeps
-   (see ``granular_kernels.friction_sweeps``) so that many contacts cannot overshoot together.
+   (see ``granular_kernels.friction_sweeps``) so that many contacts cannot overshoot together;
+   with ``friction_blocks`` > 1, blocks of grains that share no pair are swept in parallel,
+   then the pairs between them (``granular_kernels.friction_blocks``).
    Against a wall particle the grain's ``wall_mu`` applies (default: its own ``mu``).
 
 3. **Drag in a liquid** (EXPLICIT, only when the scene has a fluid and a grain has
@@ -89,6 +91,12 @@ overburden : str
     so that the pair carries the overburden at the contact between the two (see above).
 friction_sweeps : int
     Largest number of Gauss-Seidel sweeps per step, [1, 10000].
+friction_blocks : int
+    Blocks of grains (strips of space) whose pairs the sweeps update in parallel, then the pairs
+    between blocks, [1, 64]; 1 (default): one sequential sweep in pair order. Any value is a
+    Gauss-Seidel sweep in another pair order, the same on any thread count; where the sweeps end
+    at their cap (a flowing dump) the order changes the realization, and the default cargo dump's
+    outcome with it (see ``granular_kernels.friction_blocks``).
 grain_diameter : float
     Physical grain diameter d_g [m], [0, 0.1], for the drag in a liquid; 0 (default): no drag.
 collision_distance, restitution
@@ -220,6 +228,8 @@ class Granular(MaterialModel):
                   type=str, choices=("above", "contact")),
         Parameter("friction_sweeps", 100, "", "largest number of Gauss-Seidel friction sweeps per step",
                   type=int, lo=1, hi=10000),
+        Parameter("friction_blocks", 1, "", "blocks of grains whose friction pairs are swept in "
+                  "parallel (1: one sequential sweep in pair order)", type=int, lo=1, hi=64),
         Parameter("grain_diameter", 0.0, "m", "physical grain diameter d_g for the drag in a liquid "
                   "(0: no drag)", lo=0.0, hi=0.1),
     )
@@ -257,6 +267,7 @@ class Granular(MaterialModel):
                              "all granular materials of a scene must use the same scaling")
         r_f = float(self.values["r_f"])
         sweeps = int(max(m.values["friction_sweeps"] for m in mats))
+        blocks = int(max(m.values["friction_blocks"] for m in mats))
         if self.values["scaling"] == "coulomb":
             k_bulk, k_wall = shear_neighbour_factors(scene.dim)
         else:
@@ -312,6 +323,9 @@ class Granular(MaterialModel):
             pj = np.empty(cap, dtype=np.uint32)
             npairs = gk.friction_pairs(dest, ctx.kind, ctx.mat, granular_mask(ctx), nbr.start, nbr.j,
                                        pi, pj)
+            # blocks of pairs that share no grain, swept in parallel (friction_blocks)
+            bounds = (gk.friction_blocks(pi, pj, npairs, ctx.kind, dest, blocks) if blocks > 1
+                      else None)
             normal = np.empty((npairs, ctx.x.shape[1]))
             budget = np.empty(npairs)
             g = float(np.linalg.norm(ctx.gravity))
@@ -337,7 +351,7 @@ class Granular(MaterialModel):
             # stop when a sweep changes no velocity by more than 5 % of one step of gravity
             # (for a pile at rest: 0.3 mm/s at l0 = 1 cm, a tenth of the rest criterion)
             gk.friction_sweeps(pi, pj, npairs, ctx.v, ctx.rho, ctx.kind, normal, budget, lam,
-                               sweeps, 5e-2 * g * ctx.dt)
+                               sweeps, 5e-2 * g * ctx.dt, bounds)
             store["granular.friction.keys"] = keys[order]
             store["granular.friction.impulse"] = lam[order] * sign[order, None]
 

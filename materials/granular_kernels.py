@@ -7,7 +7,7 @@ plane) tilts the columns with it.
 from __future__ import annotations
 
 import numpy as np
-from numba import literally, njit, prange
+from numba import njit, prange
 
 MATERIAL = 0
 WALL = 1
@@ -331,7 +331,47 @@ ACTIVE_FRACTION = 0.1
 
 
 @njit(cache=True)
-def friction_sweeps(pi, pj, npairs, v, rho, kind, normal, budget, lam, max_sweeps, tol):
+def friction_blocks(pi, pj, npairs, kind, dest, nblocks):
+    """Order the pairs into ``nblocks`` blocks that share no grain, then the pairs between blocks.
+
+    The grains ``dest`` are cut by particle index into ``nblocks`` ranges of equal grain count
+    (the engine keeps particles in search-cell order, so a range is a strip of space and few
+    pairs cross a cut). A pair belongs to block ``b`` when its grains are both in range ``b`` (a
+    grain-wall pair: its grain); otherwise it is an interface pair. Pairs of two blocks touch
+    disjoint grains and a wall's velocity is only read, so the blocks' updates commute: sweeping
+    them at the same time is one Gauss-Seidel sweep in the order [block 0, ..., block B-1,
+    interface], whatever the number of threads. Reorders ``pi``/``pj`` in place (stable within
+    each group) and returns the group offsets ``bounds`` (``nblocks + 2`` entries; the interface
+    is ``[bounds[nblocks], bounds[nblocks + 1])``).
+    """
+    n = kind.shape[0]
+    grains = np.sort(dest)
+    block = np.full(n, -1, np.int64)
+    g = grains.shape[0]
+    for q in range(g):
+        block[grains[q]] = q * nblocks // g
+    group = np.empty(npairs, np.int64)
+    bounds = np.zeros(nblocks + 2, np.int64)
+    for m in range(npairs):
+        bi = block[pi[m]]
+        bj = block[pj[m]] if kind[pj[m]] == MATERIAL else bi
+        gm = bi if bi == bj else nblocks
+        group[m] = gm
+        bounds[gm + 1] += 1
+    for b in range(nblocks + 1):
+        bounds[b + 1] += bounds[b]
+    fill = bounds[:-1].copy()
+    qi = pi[:npairs].copy()
+    qj = pj[:npairs].copy()
+    for m in range(npairs):
+        k = fill[group[m]]
+        pi[k] = qi[m]
+        pj[k] = qj[m]
+        fill[group[m]] = k + 1
+    return bounds
+
+
+def friction_sweeps(pi, pj, npairs, v, rho, kind, normal, budget, lam, max_sweeps, tol, bounds=None):
     """Static friction by projected Gauss-Seidel on the pair impulses (in place on ``v``).
 
     Each pair's accumulated tangential impulse per unit volume ``lambda_ij`` is kept within its
@@ -343,6 +383,11 @@ def friction_sweeps(pi, pj, npairs, v, rho, kind, normal, budget, lam, max_sweep
     the largest velocity change of a full sweep falls below ``tol`` [m/s]. ``lam`` holds the
     starting impulses (already applied to ``v``; zeros for a cold start) and returns the final
     ones. Returns the sweeps used.
+
+    ``bounds`` (from :func:`friction_blocks`, which ordered the pairs): the blocks that share no
+    grain are swept in parallel, then the interface pairs; a backward sweep runs the interface
+    first, then the blocks backwards, so that it is the forward sweep reversed. Without
+    ``bounds`` the pairs are one sequential block.
 
     Adaptive relaxation (Rüde 1993, *Mathematical and computational techniques for multilevel
     adaptive methods*, SIAM, ch. 4): a pair update depends only on the two velocities, so a pair
@@ -357,69 +402,106 @@ def friction_sweeps(pi, pj, npairs, v, rho, kind, normal, budget, lam, max_sweep
     converged solution stays 9.5 and 13.0 ``tol`` (mean 0.66 and 0.45 ``tol`` against 0.59 and
     0.37). The whole dump to 1.5 s spent 170 s in the sweeps against 256 s.
     """
-    # the dimension as a compile-time constant: the loops over it unroll; the same sweeps, bit for
-    # bit, ran 1.2 to 1.4 times faster (19k random pairs, 100 sweeps, 2D)
-    if v.shape[1] == 2:
-        return _friction_sweeps(pi, pj, npairs, v, rho, kind, normal, budget, lam, max_sweeps,
-                                tol, 2)
-    return _friction_sweeps(pi, pj, npairs, v, rho, kind, normal, budget, lam, max_sweeps, tol, 3)
+    if bounds is None:
+        bounds = np.array([0, npairs, npairs], np.int64)
+    return _friction_sweeps(pi, pj, npairs, v, rho, kind, normal, budget, lam, max_sweeps, tol,
+                            bounds)
 
 
 @njit(cache=True)
-def _friction_sweeps(pi, pj, npairs, v, rho, kind, normal, budget, lam, max_sweeps, tol, dim):
-    """:func:`friction_sweeps` for the literal dimension ``dim``."""
-    literally(dim)
+def _sweep_pairs(lo, hi, backward, it, full, pi, pj, inv_i, inv_j, v, normal, budget, lam,
+                 changed, active2, dim):
+    """One pass of :func:`friction_sweeps` over the pairs ``[lo, hi)``; returns the largest
+    squared velocity change. ``dim`` is a literal constant at the call (:func:`_sweep_group`):
+    the loops over it unroll."""
+    ut = np.empty(dim)
+    worst = 0.0
+    since = it - 1
+    for q in range(hi - lo):
+        m = hi - 1 - q if backward else lo + q
+        i = pi[m]
+        j = pj[m]
+        a_i = inv_i[m]
+        a_j = inv_j[m]
+        if not full and changed[i] < since and (a_j == 0.0 or changed[j] < since):
+            continue
+        un = 0.0
+        for a in range(dim):
+            ut[a] = v[i, a] - v[j, a] * (a_j > 0.0)
+            un += ut[a] * normal[m, a]
+        # candidate accumulated impulse: the old one plus what cancels the tangential sliding
+        meff = 1.0 / (a_i + a_j)
+        norm2 = 0.0
+        for a in range(dim):
+            ut[a] = lam[m, a] - (ut[a] - un * normal[m, a]) * meff
+            norm2 += ut[a] * ut[a]
+        cap = budget[m]
+        scale = 1.0
+        if norm2 > cap * cap:
+            scale = cap / np.sqrt(norm2)
+        dl2 = 0.0
+        for a in range(dim):
+            dl = ut[a] * scale - lam[m, a]
+            lam[m, a] += dl
+            v[i, a] += dl * a_i
+            if a_j > 0.0:  # a wall's velocity is only read: blocks may share a wall particle
+                v[j, a] -= dl * a_j
+            dl2 += dl * dl
+        change = dl2 * a_i * a_i
+        if change > active2:
+            changed[i] = it
+        if dl2 * a_j * a_j > active2:
+            changed[j] = it
+        if change > worst:
+            worst = change
+    return worst
+
+
+@njit(cache=True)
+def _sweep_group(lo, hi, backward, it, full, pi, pj, inv_i, inv_j, v, normal, budget, lam, changed,
+                 active2, dim):
+    """:func:`_sweep_pairs` with the dimension as a literal constant, so that its loops over the
+    dimension unroll: the same sweeps, bit for bit, ran 1.2 to 1.4 times faster than with ``dim``
+    a variable (19k random pairs, 100 sweeps, 2D); on a problem of the default cargo dump at
+    0.6 s (19k pairs, 100 sweeps) 38 against 136 ms (best of 5, one thread)."""
+    if dim == 2:
+        return _sweep_pairs(lo, hi, backward, it, full, pi, pj, inv_i, inv_j, v, normal, budget,
+                            lam, changed, active2, 2)
+    return _sweep_pairs(lo, hi, backward, it, full, pi, pj, inv_i, inv_j, v, normal, budget, lam,
+                        changed, active2, 3)
+
+
+@njit(cache=True, parallel=True)
+def _friction_sweeps(pi, pj, npairs, v, rho, kind, normal, budget, lam, max_sweeps, tol, bounds):
+    """:func:`friction_sweeps`: the sweeps over the groups of ``bounds``."""
+    dim = v.shape[1]
     inv_i = np.empty(npairs)
     inv_j = np.empty(npairs)
     for m in range(npairs):
         inv_i[m] = 1.0 / rho[pi[m]]
         inv_j[m] = 0.0 if kind[pj[m]] != MATERIAL else 1.0 / rho[pj[m]]
-    ut = np.empty(dim)
     tol2 = tol * tol
     active2 = (ACTIVE_FRACTION * tol) ** 2
+    nblocks = bounds.shape[0] - 2
+    lo_i, hi_i = bounds[nblocks], bounds[nblocks + 1]
+    worst_of = np.zeros(nblocks)
     # the last sweep in which an update changed each particle's velocity by more than
     # ACTIVE_FRACTION tol (0: every particle counts as changed in the first two sweeps)
     changed = np.zeros(v.shape[0], dtype=np.int64)
     full = True
     for it in range(max_sweeps):
-        worst = 0.0
-        since = it - 1
-        for q in range(npairs):
-            m = q if it % 2 == 0 else npairs - 1 - q
-            i = pi[m]
-            j = pj[m]
-            a_i = inv_i[m]
-            a_j = inv_j[m]
-            if not full and changed[i] < since and (a_j == 0.0 or changed[j] < since):
-                continue
-            un = 0.0
-            for a in range(dim):
-                ut[a] = v[i, a] - v[j, a] * (a_j > 0.0)
-                un += ut[a] * normal[m, a]
-            # candidate accumulated impulse: the old one plus what cancels the tangential sliding
-            meff = 1.0 / (a_i + a_j)
-            norm2 = 0.0
-            for a in range(dim):
-                ut[a] = lam[m, a] - (ut[a] - un * normal[m, a]) * meff
-                norm2 += ut[a] * ut[a]
-            cap = budget[m]
-            scale = 1.0
-            if norm2 > cap * cap:
-                scale = cap / np.sqrt(norm2)
-            dl2 = 0.0
-            for a in range(dim):
-                dl = ut[a] * scale - lam[m, a]
-                lam[m, a] += dl
-                v[i, a] += dl * a_i
-                v[j, a] -= dl * a_j
-                dl2 += dl * dl
-            change = dl2 * a_i * a_i
-            if change > active2:
-                changed[i] = it
-            if dl2 * a_j * a_j > active2:
-                changed[j] = it
-            if change > worst:
-                worst = change
+        backward = it % 2 == 1
+        interface = 0.0
+        if backward:  # the forward order reversed: the interface first
+            interface = _sweep_group(lo_i, hi_i, True, it, full, pi, pj, inv_i, inv_j, v, normal,
+                                     budget, lam, changed, active2, dim)
+        for b in prange(nblocks):
+            worst_of[b] = _sweep_group(bounds[b], bounds[b + 1], backward, it, full, pi, pj, inv_i,
+                                       inv_j, v, normal, budget, lam, changed, active2, dim)
+        if not backward:
+            interface = _sweep_group(lo_i, hi_i, False, it, full, pi, pj, inv_i, inv_j, v, normal,
+                                     budget, lam, changed, active2, dim)
+        worst = max(interface, worst_of.max())
         if worst < tol2:
             if full:
                 return it + 1

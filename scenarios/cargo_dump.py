@@ -44,10 +44,13 @@ class Params(ApparatusParams):
     overburden: str = param(None, "", "override of a granular material's pair overburden: above "
                             "(Eq. 8 as written) or contact (plus half the grain's own weight)",
                             type=str, choices=("above", "contact"), optional=True)
+    friction_blocks: int = param(None, "", "override of a granular material's friction_blocks: "
+                                 "blocks of grains whose friction pairs are swept in parallel",
+                                 type=int, lo=1, hi=64, optional=True)
 
 
 def build_scene(p: Params) -> Scene:
-    mat = granular_material(p.material, p.mu, p.overburden)
+    mat = granular_material(p.material, p.mu, p.overburden, p.friction_blocks)
     return build_apparatus(p, NAME, [mat], [ParticleBlock(mat.name, fill_lattice(p), "fill")])
 
 

@@ -37,10 +37,12 @@ def material(name: str, overrides: dict | None = None):
     return load_material(name, overrides)
 
 
-def granular_material(name: str, mu: float | None, overburden: str | None = None):
-    """A scene material with ``--set mu=VALUE`` and ``--set overburden=...`` applied (only a
-    granular material has them)."""
-    over = {k: v for k, v in (("mu", mu), ("overburden", overburden)) if v is not None}
+def granular_material(name: str, mu: float | None, overburden: str | None = None,
+                      friction_blocks: int | None = None):
+    """A scene material with ``--set mu=VALUE``, ``--set overburden=...`` and ``--set
+    friction_blocks=N`` applied (only a granular material has them)."""
+    over = {k: v for k, v in (("mu", mu), ("overburden", overburden),
+                              ("friction_blocks", friction_blocks)) if v is not None}
     if not over:
         return load_material(name)
     mat = load_material(name)

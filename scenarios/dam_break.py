@@ -58,6 +58,9 @@ class Params(RunParams):
     overburden: str = param(None, "", "override of a granular material's pair overburden: above "
                             "(Eq. 8 as written) or contact (plus half the grain's own weight)",
                             type=str, choices=("above", "contact"), optional=True)
+    friction_blocks: int = param(None, "", "override of a granular material's friction_blocks: "
+                                 "blocks of grains whose friction pairs are swept in parallel",
+                                 type=int, lo=1, hi=64, optional=True)
 
     def __post_init__(self):
         super().__post_init__()
@@ -87,7 +90,7 @@ def build_scene(p: Params) -> Scene:
     col_hi[0] = p.column_width
     col_hi[-1] = p.column_height
     x = jitter(block(lo, col_hi, p.l0), p.jitter * p.l0, p.seed)
-    mat = granular_material(p.material, p.mu, p.overburden)
+    mat = granular_material(p.material, p.mu, p.overburden, p.friction_blocks)
     # the gate: a plate on the column's right face, up to a little above the column, removed at t=0
     g_lo, g_hi = lo.copy(), hi.copy()
     g_hi[-1] = min(p.column_height + 3 * p.l0, p.tank_height)

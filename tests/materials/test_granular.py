@@ -207,6 +207,61 @@ def test_friction_sweeps_converge_to_the_one_minimum_whatever_the_pair_order(dim
 
 
 @pytest.mark.parametrize("dim", [2, 3])
+def test_blocked_sweeps_are_one_gauss_seidel_sweep_in_block_order_on_any_thread_count(dim):
+    """The blocks of :func:`friction_blocks` share no grain, so sweeping them in parallel is the
+    sequential sweep over [block 0, block 1, interface] (backwards: the reverse), bit for bit,
+    with one thread or two."""
+    import numba
+
+    x, v, rho, kind, pi, pj, normal, rng = _cloud(n=200, seed=21 + dim, dim=dim, radius=0.9,
+                                                  walls=30)
+    x_order = np.argsort(x[:, 0], kind="stable")  # particles in strips, as the engine sorts them
+    rank = np.empty_like(x_order)
+    rank[x_order] = np.arange(len(x))
+    x, v, rho, kind = x[x_order], v[x_order], rho[x_order], kind[x_order]
+    pi, pj = rank[pi], rank[pj]
+    npairs = len(pi)
+    dest = np.flatnonzero(kind == gk.MATERIAL)
+    bi, bj = pi.copy(), pj.copy()
+    bounds = gk.friction_blocks(bi, bj, npairs, kind, dest, 2)
+    assert bounds[0] == 0 and bounds[-1] == npairs and np.all(np.diff(bounds) > 0)
+    # the same pairs, each group in its original order
+    key = lambda a, b: a * len(x) + b
+    original = key(pi, pj)
+    position = {k: m for m, k in enumerate(original)}
+    grouped = key(bi, bj)
+    assert sorted(grouped) == sorted(original)
+    for g in range(3):
+        seq = [position[k] for k in grouped[bounds[g]:bounds[g + 1]]]
+        assert seq == sorted(seq)
+    # blocks 0 and 1 touch disjoint grains; every interface pair joins the two
+    grains_of = lambda lo, hi: set(bi[lo:hi]) | {j for j in bj[lo:hi] if kind[j] == gk.MATERIAL}
+    g0, g1 = grains_of(bounds[0], bounds[1]), grains_of(bounds[1], bounds[2])
+    assert not g0 & g1
+    for m in range(bounds[2], npairs):
+        assert kind[bj[m]] == gk.MATERIAL and (bi[m] in g0) != (bj[m] in g0)
+    e = x[bj] - x[bi]
+    nrm = e / np.linalg.norm(e, axis=1)[:, None]
+    budget = rng.uniform(0, 150, size=npairs)
+    results = []
+    threads = numba.get_num_threads()
+    try:
+        for use_bounds, nthreads in ((False, 1), (True, 1), (True, min(2, threads))):
+            numba.set_num_threads(nthreads)
+            u = 0.1 * v.copy()
+            lam = np.zeros((npairs, dim))
+            used = gk.friction_sweeps(bi, bj, npairs, u, rho, kind, nrm, budget, lam, 60, 1e-9,
+                                      bounds if use_bounds else None)
+            results.append((used, u, lam))
+    finally:
+        numba.set_num_threads(threads)
+    for used, u, lam in results[1:]:
+        assert used == results[0][0]
+        assert np.array_equal(u, results[0][1]) and np.array_equal(lam, results[0][2])
+    assert np.abs(results[0][1] - 0.1 * v).max() > 0.01  # the friction did act
+
+
+@pytest.mark.parametrize("dim", [2, 3])
 def test_warm_start_gives_each_surviving_pair_its_last_impulse(dim):
     """Last step's impulses, stored by pair key (sorted) as felt by the lower id, come back to the
     pairs that still exist, in whatever order and orientation they are listed now: projected on
@@ -279,7 +334,8 @@ def test_plans_hold_only_the_terms_a_scene_needs():
 @pytest.mark.parametrize("values,field", [
     ({"mu": -0.1}, "mu"), ({"r_f": 0.0}, "r_f"), ({"r_f": 1.5}, "r_f"), ({"scaling": "linear"}, "scaling"),
     ({"wall_mu": -1.0}, "wall_mu"), ({"density": -5.0}, "density"), ({"friction_sweeps": 0}, "friction_sweeps"),
-    ({"overburden": "below"}, "overburden"),
+    ({"overburden": "below"}, "overburden"), ({"friction_blocks": 0}, "friction_blocks"),
+    ({"friction_blocks": 65}, "friction_blocks"),
 ])
 def test_bad_granular_parameters_name_the_field_and_the_range(values, field):
     with pytest.raises(InputError) as e:

@@ -89,6 +89,27 @@ def test_mu_for_a_fluid_is_refused_before_any_compute():
     assert e.value.field == "mu"
 
 
+def test_parallel_friction_blocks_give_the_same_run_on_one_and_two_threads():
+    """``--set friction_blocks=2``: the blocks share no grain, so the dump's state after 0.2 s
+    (about 300 steps, the fill flowing out of the orifice) is the same bit for bit whether one
+    thread or two sweep them."""
+    import numba
+
+    ends = []
+    threads = numba.get_num_threads()
+    try:
+        for n in (1, min(2, threads)):
+            numba.set_num_threads(n)
+            a = _run("cargo_dump", l0=0.01, end_time=0.2, friction_blocks=2).sim.state.arrays
+            order = np.argsort(a["id"])
+            ends.append((a["x"][order], a["v"][order]))
+    finally:
+        numba.set_num_threads(threads)
+    (x1, v1), (x2, v2) = ends
+    assert np.array_equal(x1, x2) and np.array_equal(v1, v2)
+    assert np.abs(v1).max() > 0.1  # the grains were moving: the friction had work to do
+
+
 @functools.lru_cache(maxsize=None)
 def _tilted(mu, tilt, scaling="coulomb", l0=0.01):
     res = _run("inclined_plane", mu=mu, scaling=scaling, tilt_deg=round(tilt, 3), l0=l0,

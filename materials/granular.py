@@ -95,8 +95,8 @@ friction_blocks : int
     Blocks of grains (strips of space) whose pairs the sweeps update in parallel, then the pairs
     between blocks, [1, 64]; 1 (default): one sequential sweep in pair order. Any value is a
     Gauss-Seidel sweep in another pair order, the same on any thread count; where the sweeps end
-    at their cap (a flowing dump) the order changes the realization, and the default cargo dump's
-    outcome with it (see ``granular_kernels.friction_blocks``).
+    at their cap (a flowing dump) the order changes the realization: with 2, the default cargo
+    dump's seed 0 chokes its orifice where the pair order of 1 empties it (README, Speed).
 grain_diameter : float
     Physical grain diameter d_g [m], [0, 0.1], for the drag in a liquid; 0 (default): no drag.
 collision_distance, restitution

@@ -1,7 +1,8 @@
 """The friction sweeps in one sequential block and in parallel blocks, on a problem of a real scene.
 
     python benchmarks/friction_sweeps.py [--scenario cargo_dump] [--time 0.6] [--set NAME=VALUE ...]
-        [--blocks 2] [--repeats 10] [--json benchmarks/results/friction_sweeps/friction_sweeps.json]
+        [--blocks 2] [--repeats 10] [--note TEXT]
+        [--json benchmarks/results/friction_sweeps/friction_sweeps.json]
 
 Runs the scene to ``--time`` (the default cargo dump at 0.6 s: the stream is falling onto the
 pile and the sweeps hit their cap of 100 on most steps) and keeps the last step's friction
@@ -127,7 +128,11 @@ def main(argv=None) -> int:
     ap.add_argument("--blocks", type=int, default=2, help="friction_blocks of the blocked cases")
     ap.add_argument("--repeats", type=int, default=10)
     ap.add_argument("--json", default=str(HERE / "results" / "friction_sweeps" / "friction_sweeps.json"))
+    ap.add_argument("--note", default="", help="what else ran on the machine meanwhile")
     a = ap.parse_args(argv)
+    bad = [s for s in a.set if "=" not in s]
+    if bad:
+        ap.error(f"--set {bad[0]}: expected NAME=VALUE")
     sets = dict(s.split("=", 1) for s in a.set)
     args = capture(a.scenario, a.time, sets)
     npairs = int(args[2])
@@ -144,7 +149,7 @@ def main(argv=None) -> int:
     entry = {"date": time.strftime("%Y-%m-%d %H:%M"), "commit": commit(),
              "machine": platform.machine(), "cpus": os.cpu_count(),
              "scenario": a.scenario, "time": a.time, "sets": sets, "pairs": npairs,
-             "blocks": a.blocks,
+             "blocks": a.blocks, "note": a.note,
              "interface_share": float((bounds[-1] - bounds[-2]) / npairs),
              "block_sizes": [int(x) for x in np.diff(bounds)], "repeats": a.repeats, "cases": cases}
     path = append_history(a.json, [entry])

@@ -19,11 +19,28 @@ Koshizuka & Takimoto (2007): particles of the same fluid attract with the pair f
 
 (breaking the pairs that cross a plane makes two surfaces; :func:`potential_coefficient`). The
 model needs neither curvature nor surface normals, conserves momentum pair by pair, and lets the
-PPE build the Laplace pressure inside a drop; it was chosen over the paper's continuum surface
-force because curvature from number density is noisy at R of 15 l0 (Nomura et al. 2001 report
-tens of percent). Only particles of one fluid attract each other (no potential with walls or
-other materials: a 90-degree-like contact and, between two fluids, no adhesion). Time step: the
-capillary limit ``dt <= sqrt(rho l0^3 / (2 pi sigma))`` (Brackbill et al. 1992).
+PPE build the Laplace pressure inside a drop, on top of a cohesive pressure that does not depend
+on R: like any pair attraction the potential pulls the surface layer inward with its attraction
+across a lattice plane per unit area, :func:`cohesive_pressure`, 2.25 sigma / l0 in 2D (51.8 Pa
+at sigma 0.023 N/m and l0 1 mm, where the fit over two drops gives 56.5 Pa: 34 times the
+Laplace pressure of a drop of 15 l0), and the PPE, whose surface rows are ``p = 0``, holds it
+with that much more pressure inside.
+
+It was chosen over the paper's continuum surface force because curvature from number density
+is noisy at R of 15 l0 (Nomura et al. 2001 report tens of percent). The sharp form of the CSF
+was also tried (session 19, not kept): the Young-Laplace jump ``p = sigma kappa`` as the value of
+the free-surface rows of the PPE, kappa the divergence along the surface of the number-density
+normal, both smoothed along the surface. It gives the inside pressure of a resting drop with no
+offset (mirror surface rows): within 1 % of sigma/R at R = 15 l0 (nu = 1e-5 and 1e-4 m2/s), 8 %
+low at 25 l0 (nu = 1e-4). But nothing then holds the surface particles to the drop: with
+water's nu = 1e-6 the drop pairs up (with mirror rows the mean nearest-neighbour distance fell
+from 1.0 to 0.88 l0 in 0.9 s) and sheds particles, after 0.2 s with ``p = sigma kappa`` Dirichlet
+rows and after 0.85 s with mirror rows, and a square drop sheds its corners even at nu = 1e-5.
+The potential's pair cohesion is what a drop of particles needs.
+
+Only particles of one fluid attract each other (no potential with walls or other materials: a
+90-degree-like contact and, between two fluids, no adhesion). Time step: the capillary limit
+``dt <= sqrt(rho l0^3 / (2 pi sigma))`` (Brackbill et al. 1992).
 
 Parameters
 ----------
@@ -58,19 +75,39 @@ from multiphase_mps.material import MaterialModel, SceneInfo
 from multiphase_mps.params import Parameter
 from multiphase_mps.terms import Form, Stage, Term
 
-from .fluid_kernels import surface_tension_potential, viscosity_laplacian
+from .fluid_kernels import potential_derivative, surface_tension_potential, viscosity_laplacian
+
+
+def _offsets_above(dim: int, re_factor: float):
+    """Lattice offsets o (in l0) with o_z > 0 and |o| < re_factor, each with its length |o|."""
+    reach = int(math.ceil(re_factor))
+    for o in itertools.product(range(-reach, reach + 1), repeat=dim):
+        r = float(np.linalg.norm(o))
+        if o[-1] > 0 and r < re_factor:
+            yield o, r
 
 
 def potential_sum(dim: int, re_factor: float = 2.1) -> float:
     """sum_{o_z > 0} o_z P(|o|) over lattice offsets within re, in units of l0^3 (module doc)."""
-    reach = int(math.ceil(re_factor))
-    s = 0.0
-    for o in itertools.product(range(-reach, reach + 1), repeat=dim):
-        r = float(np.linalg.norm(o))
-        if o[-1] <= 0 or r >= re_factor:
-            continue
-        s += o[-1] * (r - 1.5 + 0.5 * re_factor) * (r - re_factor) ** 2 / 3.0
-    return s
+    return sum(o[-1] * (r - 1.5 + 0.5 * re_factor) * (r - re_factor) ** 2 / 3.0
+               for o, r in _offsets_above(dim, re_factor))
+
+
+def cohesive_pressure(sigma: float, l0: float, dim: int, re_factor: float = 2.1) -> float:
+    """The potential's cohesive pressure [Pa]: its attraction across a lattice plane per unit
+    area, ``C sum_{o_z > 0} (o_z^2 / |o|) max(-P'(|o| l0), 0) / l0^(d-1)`` (the normal component
+    of each pair force that crosses the plane, counted once per plane it crosses: o_z of them).
+
+    A flat surface layer is pulled inward by this much per unit area, so the PPE pressure of the
+    fluid under it (surface rows ``p = 0``) is this, and that of a drop this plus sigma/R: the
+    offset that the droplet scenario fits as ``cohesive_pressure`` (module docstring). 2D:
+    2.25 sigma / l0 at re = 2.1 l0; 3D: 3.04 sigma / l0.
+    """
+    C = potential_coefficient(sigma, l0, dim, re_factor)
+    re = re_factor * l0
+    s = sum(o[-1] ** 2 / r * max(-potential_derivative(r * l0, l0, re), 0.0)
+            for o, r in _offsets_above(dim, re_factor))
+    return C * s / l0 ** (dim - 1)
 
 
 def potential_coefficient(sigma: float, l0: float, dim: int, re_factor: float = 2.1) -> float:

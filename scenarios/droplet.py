@@ -15,7 +15,9 @@ Metrics: the averaged inside pressure against the Laplace pressure, the drop's r
 start and the end (spread of its outline radius r(theta), relative to R), how many pieces it is
 in (1: it did not break up) and the largest speed after settling. The inter-particle potential
 adds a cohesive pressure that does not depend on R (:func:`laplace_fit`): the Laplace law is
-checked on drops of two radii, ``p_in(R1) - p_in(R2)`` against ``sigma (1/R1 - 1/R2)``.
+checked on drops of two radii, ``p_in(R1) - p_in(R2)`` against ``sigma (1/R1 - 1/R2)``, and the
+offset against the potential's attraction across a lattice plane (``cohesive_pressure_lattice``,
+:func:`mps_materials.fluid.cohesive_pressure`).
 """
 from __future__ import annotations
 
@@ -30,6 +32,8 @@ from scipy.spatial import cKDTree
 from multiphase_mps import InputError, ParticleBlock, Probe, RunParams, Scene, param
 from multiphase_mps.geometry import block, jitter
 from multiphase_mps.operators import MATERIAL
+
+from mps_materials.fluid import cohesive_pressure
 
 from .common import material, script_main
 
@@ -168,6 +172,7 @@ def build_scene(p: Params) -> Scene:
         velocity_scale_basis=f"capillary velocity of one spacing sqrt(2 sigma / (rho l0)), l0 = {p.l0:g} m",
         gravity=0.0, probes=[Probe("inside_pressure", probe, every=0.0)],
         info={"probe": probe, "R": R, "sigma": sigma, "u_cap": u_cap,
+              "cohesive": cohesive_pressure(sigma, p.l0, p.dim),
               "initial_spread": outline_spread(x) / R},
     )
 
@@ -185,6 +190,7 @@ def postprocess(result) -> dict:
     return {"shape": p.shape, "radius_equivalent": R, "radius_in_l0": R / p.l0,
             "laplace_pressure": laplace, "inside_pressure": p_in, "pressure_samples": probe.samples,
             "pressure_relative_error": (p_in - laplace) / laplace,
+            "cohesive_pressure_lattice": info["cohesive"],
             "outline_spread": outline_spread(x) / R,
             "outline_spread_mean": probe.spread_sum / probe.samples if probe.samples else float("nan"),
             "outline_spread_initial": info["initial_spread"],

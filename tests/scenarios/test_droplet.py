@@ -4,7 +4,8 @@ Default lane, 2D, l0 = 1 mm, no gravity, 1 s, the paper's sigma = 0.023 N/m (``w
 Measured: a square drop (outline spread 0.117 R) keeps a mean spread of 0.042 to 0.056 R after
 settling, one piece; round drops of R = 15 and 25 l0 end at 0.04 to 0.09 R. Inside pressure
 57.0 to 57.4 Pa at both radii against the Laplace 1.52 and 0.92 Pa: the potential holds the
-fluid with a cohesive pressure of about 57 Pa that does not depend on R, and the R-dependence
+fluid with a cohesive pressure of about 56 Pa that does not depend on R (its pull across a
+lattice plane, 51.8 Pa, test below), and the R-dependence
 (0.61 Pa) is within the run-to-run spread of about 0.3 Pa per drop (see the xfail below).
 """
 import functools
@@ -46,6 +47,35 @@ def test_round_drop_inside_pressure_is_laplace():
         m = round_drop(radius)
         assert m["pieces"] == 1
         assert abs(m["pressure_relative_error"]) <= 0.10
+
+
+def test_cohesive_offset_is_the_potentials_pull_across_a_lattice_plane():
+    """The R-independent part of the inside pressure (``laplace_fit`` over the two drops) is the
+    potential's attraction across a lattice plane per unit area, 2.25 sigma / l0 = 51.8 Pa here,
+    within 15 %: the analytic value counts the pairs of an unrelaxed lattice surface, and the
+    fitted offset moves by about 1 Pa between realizations (0.3 Pa per drop, times R/(R2-R1)).
+    Measured: 56.5 Pa (9 % above). The analytic value follows from the potential's coefficient
+    and the lattice alone, so this pins the offset to its mechanism, not to a fitted constant."""
+    from mps_scenarios.droplet import laplace_fit
+
+    drops = [round_drop(r) for r in (0.015, 0.025)]
+    fit = laplace_fit([m["radius_equivalent"] for m in drops], [m["inside_pressure"] for m in drops])
+    expected = drops[0]["cohesive_pressure_lattice"]
+    assert expected == pytest.approx(2.2516 * 0.023 / 0.001, rel=1e-3)
+    assert abs(fit["cohesive_pressure"] - expected) <= 0.15 * expected, (fit, expected)
+
+
+def test_cohesive_pressure_is_the_planar_sum_of_the_pair_forces():
+    """cohesive_pressure against the sum written out by hand for the 2D lattice at re = 2.1 l0:
+    pairs crossing a plane at |o| = sqrt(2) (two offsets, o_z = 1) and 2 (one, o_z = 2); the pair
+    at l0 sits at the potential's maximum and pulls nothing."""
+    from mps_materials.fluid import cohesive_pressure, potential_coefficient
+
+    sigma, l0 = 0.023, 0.001
+    C = potential_coefficient(sigma, l0, 2)
+    force = lambda r: C * (r - 1.0) * (2.1 - r) * l0 ** 2  # noqa: E731  (|P'|, r in l0)
+    by_hand = (2 * 1 / np.sqrt(2) * force(np.sqrt(2)) + 4 / 2 * force(2.0)) / l0
+    assert cohesive_pressure(sigma, l0, 2) == pytest.approx(by_hand, rel=1e-12)
 
 
 #: PPE tolerances of the realizations: runs that differ only by solver round-off

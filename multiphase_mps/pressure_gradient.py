@@ -104,45 +104,89 @@ def _pair_sum(i, x, p, rho, kind, start, nbr, w, phat, minimum, grad_coef, out):
 
 @njit(cache=True, inline="always")
 def _surface_plane_fit(i, x, p, rho, kind, start, nbr, w, heavy_own, out):
-    """Least-squares plane gradient on a free-surface row; False (row untouched) if ill-posed."""
+    """Least-squares plane gradient on a free-surface row; False (row untouched) if ill-posed.
+
+    The fit of ``p = a + G . r`` is written without arrays: the intercept is eliminated, so
+    ``G`` solves the weighted covariance system ``C G = c`` with ``C = S_rr - S_r S_r^T / S_0``
+    and ``c = S_rp - S_r S_p / S_0`` (the Schur complement of the normal equations), in closed
+    form for 2 or 3 unknowns. The same solution as the (d+1)-square normal equations to
+    round-off, with no allocation and no LAPACK call per particle (which took a third of the
+    correction at 20k particles: 1.2 of 3.3 ms per step with 1,198 surface particles).
+    """
     dim = x.shape[1]
-    m = dim + 1
-    A = np.zeros((m, m))
-    b = np.zeros(m)
-    phi = np.zeros(m)
+    s0 = 0.0
+    sx = sy = sz = 0.0
+    sxx = sxy = sxz = syy = syz = szz = 0.0
+    sp = sxp = syp = szp = 0.0
     coef = 0.0
-    wsum = 0.0
     for k in range(start[i], start[i + 1]):
         j = nbr[k]
         if kind[j] != MATERIAL:  # the liquid's own field only (module docstring)
             continue
-        phi[0] = 1.0
-        for ax in range(dim):
-            phi[ax + 1] = x[j, ax] - x[i, ax]
+        wk = w[k]
+        dx = x[j, 0] - x[i, 0]
+        dy = x[j, 1] - x[i, 1]
+        dz = x[j, 2] - x[i, 2] if dim == 3 else 0.0
         pj = pair_pressure(p[j], False)  # tension-free, as the pair sum
-        for r in range(m):
-            b[r] += w[k] * phi[r] * pj
-            for c in range(m):
-                A[r, c] += w[k] * phi[r] * phi[c]
+        s0 += wk
+        sx += wk * dx
+        sy += wk * dy
+        sz += wk * dz
+        sxx += wk * dx * dx
+        sxy += wk * dx * dy
+        sxz += wk * dx * dz
+        syy += wk * dy * dy
+        syz += wk * dy * dz
+        szz += wk * dz * dz
+        sp += wk * pj
+        sxp += wk * dx * pj
+        syp += wk * dy * pj
+        szp += wk * dz * pj
         c_ij = 1.0 / rho[i] if (heavy_own and rho[j] < rho[i]) else 2.0 / (rho[i] + rho[j])
-        coef += w[k] * c_ij
-        wsum += w[k]
-    if wsum <= 0.0:
+        coef += wk * c_ij
+    if s0 <= 0.0:
         return False
+    # covariance (Schur complement of the intercept) and right-hand side
+    cxx = sxx - sx * sx / s0
+    cxy = sxy - sx * sy / s0
+    cyy = syy - sy * sy / s0
+    bx = sxp - sx * sp / s0
+    by = syp - sy * sp / s0
     # the neighbours must span every direction: det(A) over the product of its diagonal (at most
-    # 1, Hadamard) is 0.54 on a flat 2D surface (0.67 in 3D) and 0 for a line of neighbours; a
-    # poorly spanned fit (below 0.1: a sparse splash) falls back to the pair sum. Measured
-    # (hydrostatic, 2D l0 = 2 cm, lattice jittered by 0.2 l0): max speed after 0.5 s 0.15 to
-    # 0.2 m/s with 0.1, up to 0.95 m/s with 1e-3 (only singular fits rejected)
-    diag = 1.0
-    for r in range(m):
-        diag *= A[r, r]
-    if diag <= 0.0 or abs(np.linalg.det(A)) < 0.1 * diag:
+    # 1, Hadamard; det(A) = s0 det(C)) is 0.54 on a flat 2D surface (0.67 in 3D) and 0 for a
+    # line of neighbours; a poorly spanned fit (below 0.1: a sparse splash) falls back to the
+    # pair sum. Measured (hydrostatic, 2D l0 = 2 cm, lattice jittered by 0.2 l0): max speed after
+    # 0.5 s 0.15 to 0.2 m/s with 0.1, up to 0.95 m/s with 1e-3 (only singular fits rejected)
+    if dim == 2:
+        diag = sxx * syy
+        det = cxx * cyy - cxy * cxy
+        if diag <= 0.0 or abs(det) < 0.1 * diag:
+            return False
+        gx = (cyy * bx - cxy * by) / det
+        gy = (cxx * by - cxy * bx) / det
+        c = coef / s0
+        out[i, 0] = -c * gx
+        out[i, 1] = -c * gy
+        return True
+    cxz = sxz - sx * sz / s0
+    cyz = syz - sy * sz / s0
+    czz = szz - sz * sz / s0
+    bz = szp - sz * sp / s0
+    diag = sxx * syy * szz
+    # adjugate of the symmetric 3x3 C
+    a00 = cyy * czz - cyz * cyz
+    a01 = cxz * cyz - cxy * czz
+    a02 = cxy * cyz - cxz * cyy
+    a11 = cxx * czz - cxz * cxz
+    a12 = cxy * cxz - cxx * cyz
+    a22 = cxx * cyy - cxy * cxy
+    det = cxx * a00 + cxy * a01 + cxz * a02
+    if diag <= 0.0 or abs(det) < 0.1 * diag:
         return False
-    sol = np.linalg.solve(A, b)
-    c = coef / wsum
-    for ax in range(dim):
-        out[i, ax] = -c * sol[ax + 1]
+    c = coef / s0
+    out[i, 0] = -c * (a00 * bx + a01 * by + a02 * bz) / det
+    out[i, 1] = -c * (a01 * bx + a11 * by + a12 * bz) / det
+    out[i, 2] = -c * (a02 * bx + a12 * by + a22 * bz) / det
     return True
 
 

@@ -89,3 +89,34 @@ def test_a_sliding_row_is_pushed_on_only_by_the_minimum_form(form, unstable):
         assert np.allclose(stiffness, 0.18, atol=0.01)
     else:
         assert np.all(stiffness <= 0.0)
+
+
+def test_surface_plane_fit_is_the_weighted_least_squares_plane(dim):
+    """On a jittered lattice with a random pressure field, every row flagged free surface: the
+    consistent form's closed-form plane fit against numpy's weighted least squares of
+    ``p_j = a + G . r_ij`` over the neighbours (``-G / rho``), and the pair sum where the fit is
+    rejected (neighbours spanning too little: ``det(A) < 0.1 prod(diag A)``)."""
+    rng = np.random.default_rng(7 + dim)
+    n = 9 if dim == 2 else 6
+    x = lattice(dim, n, 1.0) + rng.uniform(-0.25, 0.25, size=(n ** dim, dim))
+    p = rng.uniform(0.0, 500.0, size=len(x))
+    L = lattice_constants(dim, 1.0)
+    nl = NeighborList(L.re)
+    nl.build(x)
+    surface = np.ones(len(x), dtype=bool)
+    dest = np.arange(len(x))
+    fit = accel(x, p, surface, L, nl, "consistent", dest)
+    pair_sum = accel(x, p, np.zeros(len(x), dtype=bool), L, nl, "consistent", dest)
+    fitted = 0
+    for i in dest:
+        js = nl.j[nl.start[i]:nl.start[i + 1]].astype(np.int64)
+        w = nl.w[nl.start[i]:nl.start[i + 1]]
+        phi = np.column_stack([np.ones(len(js)), x[js] - x[i]])
+        A = (phi * w[:, None]).T @ phi
+        if abs(np.linalg.det(A)) < 0.1 * np.prod(np.diag(A)):
+            np.testing.assert_allclose(fit[i], pair_sum[i], rtol=1e-12, atol=1e-12)
+            continue
+        sol = np.linalg.solve(A, (phi * w[:, None]).T @ p[js])
+        np.testing.assert_allclose(fit[i], -sol[1:] / RHO, rtol=1e-9, atol=1e-9)
+        fitted += 1
+    assert fitted > 0.9 * len(dest)  # the corners of the cloud may fall back; the rest fit

@@ -110,8 +110,10 @@ def _surface_plane_fit(i, x, p, rho, kind, start, nbr, w, heavy_own, out):
     ``G`` solves the weighted covariance system ``C G = c`` with ``C = S_rr - S_r S_r^T / S_0``
     and ``c = S_rp - S_r S_p / S_0`` (the Schur complement of the normal equations), in closed
     form for 2 or 3 unknowns. The same solution as the (d+1)-square normal equations to
-    round-off, with no allocation and no LAPACK call per particle (which took a third of the
-    correction at 20k particles: 1.2 of 3.3 ms per step with 1,198 surface particles).
+    round-off, with no allocation and no LAPACK call per particle. Measured (dam break at 23,618
+    particles, 1,198 of them on the surface): the array version took 1.2 ms per step more than
+    the plain pair sum on those rows; the correction stage went from 3.21 to 2.70 ms per step
+    (``benchmarks/dam_break_speed.py``, session 19).
     """
     dim = x.shape[1]
     s0 = 0.0

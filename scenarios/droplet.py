@@ -172,7 +172,8 @@ def build_scene(p: Params) -> Scene:
         velocity_scale_basis=f"capillary velocity of one spacing sqrt(2 sigma / (rho l0)), l0 = {p.l0:g} m",
         gravity=0.0, probes=[Probe("inside_pressure", probe, every=0.0)],
         info={"probe": probe, "R": R, "sigma": sigma, "u_cap": u_cap,
-              "cohesive": cohesive_pressure(sigma, p.l0, p.dim),
+              # the built-in fluid's potential only; a plugin's surface model has its own offset
+              "cohesive": cohesive_pressure(sigma, p.l0, p.dim) if fluid.model == "fluid" else None,
               "initial_spread": outline_spread(x) / R},
     )
 

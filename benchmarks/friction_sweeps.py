@@ -45,33 +45,37 @@ def capture(scenario: str, end_time: float, sets: dict) -> tuple:
     from multiphase_mps.run import simulate
 
     box = {}
-    sweeps = gk.friction_sweeps
+    sweeps, pairs = gk.friction_sweeps, gk.friction_pairs
 
     def keep(*args):
         box["args"] = tuple(a.copy() if isinstance(a, np.ndarray) else a for a in args)
         return sweeps(*args)
 
-    gk.friction_sweeps = keep
+    def keep_grains(dest, *args):
+        box["grains"] = dest.copy()  # the engine's grains, as friction_blocks gets them
+        return pairs(dest, *args)
+
+    gk.friction_sweeps, gk.friction_pairs = keep, keep_grains
     try:
         res = simulate(scenario, {**sets, "end_time": str(end_time)}, out=None, progress=False,
                        log=lambda *a, **k: None)
     finally:
-        gk.friction_sweeps = sweeps
+        gk.friction_sweeps, gk.friction_pairs = sweeps, pairs
     if res.status != "completed":
         raise SystemExit(f"{scenario} did not complete: {res.diagnostic}")
     if "args" not in box:
         raise SystemExit(f"{scenario} has no friction term (no granular material)")
-    return box["args"]
+    return box["args"], box["grains"]
 
 
-def blocked(args: tuple, nblocks: int) -> tuple:
+def blocked(args: tuple, grains: np.ndarray, nblocks: int) -> tuple:
     """The captured problem with its pairs ordered into ``nblocks`` blocks
     (``granular_kernels.friction_blocks``), their arrays permuted to match, and the bounds."""
     from mps_materials import granular_kernels as gk
 
     pi, pj, npairs, v, rho, kind, normal, budget, lam, max_sweeps, tol, _ = args
     bi, bj = pi.copy(), pj.copy()
-    bounds = gk.friction_blocks(bi, bj, npairs, kind, np.unique(pi[:npairs]).astype(np.int64), nblocks)
+    bounds = gk.friction_blocks(bi, bj, npairs, kind, grains, nblocks)
     # where each blocked pair was in the engine's order (the pairs are unique)
     key = pi[:npairs].astype(np.int64) * len(kind) + pj[:npairs]
     sorter = np.argsort(key)
@@ -81,12 +85,12 @@ def blocked(args: tuple, nblocks: int) -> tuple:
             bounds)
 
 
-def time_cases(args: tuple, nblocks: int, repeats: int) -> dict:
+def time_cases(args: tuple, grains: np.ndarray, nblocks: int, repeats: int) -> dict:
     """Best wall time [ms] of each case, interleaved, with its sweeps and whether it ends in the
     same state as the blocked order swept sequentially."""
     from mps_materials import granular_kernels as gk
 
-    blk = blocked(args, nblocks)
+    blk = blocked(args, grains, nblocks)
     threads = min(2, numba.get_num_threads())
     cases = {"engine order, one block": (args, None, 1),
              "block order, one block": (blk, None, 1),
@@ -134,9 +138,9 @@ def main(argv=None) -> int:
     if bad:
         ap.error(f"--set {bad[0]}: expected NAME=VALUE")
     sets = dict(s.split("=", 1) for s in a.set)
-    args = capture(a.scenario, a.time, sets)
+    args, grains = capture(a.scenario, a.time, sets)
     npairs = int(args[2])
-    cases, bounds = time_cases(args, a.blocks, a.repeats)
+    cases, bounds = time_cases(args, grains, a.blocks, a.repeats)
     base = cases["engine order, one block"]["best_ms"]
     print(f"{a.scenario} at {a.time:g} s: {npairs} pairs, {a.blocks} blocks, interface "
           f"{(bounds[-1] - bounds[-2]) / npairs:.1%} of the pairs, sweep cap {args[9]}")

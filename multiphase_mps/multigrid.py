@@ -88,22 +88,132 @@ def _dot(a, b):
 
 @njit(cache=True, inline="always")
 def _row_product(ptr, idx, val, x, i):
-    s = 0.0
-    for k in range(ptr[i], ptr[i + 1]):
-        s += val[k] * x[idx[k]]
-    return s
+    """Row ``i`` of the CSR product, sum_k val[k] x[idx[k]], in two interleaved partial sums:
+    one chain of dependent additions per row was the bound of a product (a 2D PPE matrix, 21k
+    rows, 12 entries per row: 233 against 209 us, measured in session 21)."""
+    s0 = 0.0
+    s1 = 0.0
+    k = ptr[i]
+    end = ptr[i + 1]
+    while k + 1 < end:
+        s0 += val[k] * x[idx[k]]
+        s1 += val[k + 1] * x[idx[k + 1]]
+        k += 2
+    if k < end:
+        s0 += val[k] * x[idx[k]]
+    return s0 + s1
+
+
+@njit(cache=True)
+def split_diagonal(ptr, idx, val):
+    """A CSR matrix with sorted columns as its off-diagonal part (CSR, the same column order)
+    and its diagonal.
+
+    The smoother and the level residuals read the diagonal from its own array: a Gauss–Seidel
+    sweep then has no test for the diagonal entry in its inner loop and multiplies by the
+    stored ``1 / a_ii`` instead of dividing (session 21, the 2D PPE matrix above: a sweep 310
+    to 241 us, and 212 us with the two partial sums of :func:`_row_product`).
+
+    Returns (off_ptr, off_idx, off_val, diag, inv_diag, upper): ``inv_diag`` is 0 where ``a_ii``
+    is 0 (such a row is left unchanged by a sweep, as pyamg's ``gauss_seidel`` leaves it);
+    ``upper[i]`` is where row ``i``'s columns above ``i`` begin in the off-diagonal arrays
+    (:func:`_presmooth_from_zero`). Raises ValueError if a row's columns are not sorted.
+    """
+    n = ptr.shape[0] - 1
+    diag = np.zeros(n)
+    off_ptr = np.empty(n + 1, dtype=np.int64)
+    upper = np.empty(n, dtype=np.int64)
+    off_ptr[0] = 0
+    m = 0
+    for i in range(n):
+        for k in range(ptr[i], ptr[i + 1]):
+            if k > ptr[i] and idx[k] <= idx[k - 1]:
+                raise ValueError("split_diagonal needs sorted, unique columns in every row")
+            if idx[k] == i:
+                diag[i] += val[k]
+            else:
+                m += 1
+        off_ptr[i + 1] = m
+    off_idx = np.empty(m, dtype=np.uint32)
+    off_val = np.empty(m)
+    m = 0
+    for i in range(n):
+        upper[i] = -1
+        for k in range(ptr[i], ptr[i + 1]):
+            if idx[k] != i:
+                if idx[k] > i and upper[i] < 0:
+                    upper[i] = m
+                off_idx[m] = idx[k]
+                off_val[m] = val[k]
+                m += 1
+        if upper[i] < 0:
+            upper[i] = m
+    inv_diag = np.zeros(n)
+    for i in range(n):
+        if diag[i] != 0.0:
+            inv_diag[i] = 1.0 / diag[i]
+    return off_ptr, off_idx, off_val, diag, inv_diag, upper
+
+
+@njit(cache=True)
+def _presmooth_from_zero(ptr, idx, val, inv_diag, upper, x, b, r):
+    """A forward Gauss–Seidel sweep from ``x = 0`` and the residual ``r = b - A x`` after it,
+    on the off-diagonal CSR with sorted columns (:func:`split_diagonal`).
+
+    From zero, row ``i`` of the sweep reads only its columns below ``i`` (the others are still
+    0), and after the sweep ``b_i - sum_{j<i} a_ij x_j - a_ii x_i`` is 0, so the residual is
+    ``-sum_{j>i} a_ij x_j``: together they read every entry once, where a sweep and a residual
+    read each twice. The same values as :func:`_gauss_seidel` then :func:`_residual`, to
+    round-off. A row with ``a_ii = 0`` keeps ``x_i = 0`` and its whole residual.
+
+    The two partial sums of :func:`_row_product` are written out in both loops on purpose: the
+    same loop as a shared function over a column range made the whole CG solve 1.2 to 1.3 times
+    slower than the code before this kernel, where written out it takes 0.66 times as long (the
+    PPE of the 2D dam break at 23.6k particles, both in one process, minima of 100; session 21).
+    """
+    n = b.shape[0]
+    for i in range(n):
+        s0 = b[i]
+        s1 = 0.0
+        k = ptr[i]
+        end = upper[i]
+        while k + 1 < end:
+            s0 -= val[k] * x[idx[k]]
+            s1 += val[k + 1] * x[idx[k + 1]]
+            k += 2
+        if k < end:
+            s0 -= val[k] * x[idx[k]]
+        if inv_diag[i] != 0.0:
+            x[i] = (s0 - s1) * inv_diag[i]
+            r[i] = 0.0
+        else:
+            x[i] = 0.0
+            r[i] = s0 - s1
+    for i in range(n):
+        s0 = 0.0
+        s1 = 0.0
+        k = upper[i]
+        end = ptr[i + 1]
+        while k + 1 < end:
+            s0 += val[k] * x[idx[k]]
+            s1 += val[k + 1] * x[idx[k + 1]]
+            k += 2
+        if k < end:
+            s0 += val[k] * x[idx[k]]
+        r[i] -= s0 + s1
 
 
 @njit(cache=True, parallel=True)
-def _residual(ptr, idx, val, x, b, r):
-    """r = b - A x (``ptr``, ``idx``, ``val``: the CSR arrays of A)."""
+def _residual(ptr, idx, val, diag, x, b, r):
+    """r = b - A x, with A = diag + the off-diagonal CSR (``ptr``, ``idx``, ``val``;
+    :func:`split_diagonal`)."""
     n = b.shape[0]
     if n >= PARALLEL_ROWS:
         for i in prange(n):
-            r[i] = b[i] - _row_product(ptr, idx, val, x, i)
+            r[i] = b[i] - diag[i] * x[i] - _row_product(ptr, idx, val, x, i)
     else:
         for i in range(n):
-            r[i] = b[i] - _row_product(ptr, idx, val, x, i)
+            r[i] = b[i] - diag[i] * x[i] - _row_product(ptr, idx, val, x, i)
 
 
 @njit(cache=True, parallel=True)
@@ -121,30 +231,28 @@ def _matvec(ptr, idx, val, src, dst, accumulate):
 
 
 @njit(cache=True, inline="always")
-def _relax_row(ptr, idx, val, x, x_old, b, i, lo, hi):
-    """x_i = (b_i - sum_{j != i} a_ij x_j) / a_ii, reading ``x_old`` for columns outside
-    [lo, hi)."""
+def _relax_row(ptr, idx, val, inv_diag, x, x_old, b, i, lo, hi):
+    """x_i = (b_i - sum_{j != i} a_ij x_j) / a_ii over the off-diagonal CSR, reading ``x_old``
+    for columns outside [lo, hi)."""
     s = b[i]
-    diag = 0.0
     for k in range(ptr[i], ptr[i + 1]):
         j = idx[k]
-        if j == i:
-            diag = val[k]
-        elif lo <= j < hi:
+        if lo <= j < hi:
             s -= val[k] * x[j]
         else:
             s -= val[k] * x_old[j]
-    if diag != 0.0:
-        x[i] = s / diag
+    if inv_diag[i] != 0.0:
+        x[i] = s * inv_diag[i]
 
 
 @njit(cache=True, parallel=True)
-def _gauss_seidel(ptr, idx, val, x, b, blocks, backward, x_old):
-    """One Gauss–Seidel sweep (forward, or ``backward``) in ``blocks`` contiguous blocks.
+def _gauss_seidel(ptr, idx, val, inv_diag, x, b, blocks, backward, x_old):
+    """One Gauss–Seidel sweep (forward, or ``backward``) in ``blocks`` contiguous blocks, on the
+    off-diagonal CSR and ``1 / a_ii`` (:func:`split_diagonal`).
 
     Inside a block the new values are used as they come; a column in another block reads
     ``x_old``, the values from before the sweep (with ``blocks = 1`` this is plain Gauss–Seidel,
-    pyamg's ``gauss_seidel``).
+    pyamg's ``gauss_seidel``, to round-off: the row sum is taken in another order).
     """
     n = b.shape[0]
     if blocks == 1:
@@ -153,16 +261,8 @@ def _gauss_seidel(ptr, idx, val, x, b, blocks, backward, x_old):
         # 2.7 (dam break, 21k unknowns, measured in session 11)
         for t in range(n):
             i = n - 1 - t if backward else t
-            s = b[i]
-            diag = 0.0
-            for k in range(ptr[i], ptr[i + 1]):
-                j = idx[k]
-                if j == i:
-                    diag = val[k]
-                else:
-                    s -= val[k] * x[j]
-            if diag != 0.0:
-                x[i] = s / diag
+            if inv_diag[i] != 0.0:
+                x[i] = (b[i] - _row_product(ptr, idx, val, x, i)) * inv_diag[i]
         return
     for i in prange(n):
         x_old[i] = x[i]
@@ -171,13 +271,14 @@ def _gauss_seidel(ptr, idx, val, x, b, blocks, backward, x_old):
         lo = blk * size
         hi = min(n, lo + size)
         for t in range(hi - lo):
-            _relax_row(ptr, idx, val, x, x_old, b, hi - 1 - t if backward else lo + t, lo, hi)
+            _relax_row(ptr, idx, val, inv_diag, x, x_old, b, hi - 1 - t if backward else lo + t,
+                       lo, hi)
 
 
 @njit(cache=True)
-def _vcycle(rhs, levels, a_ptr, a_idx, a_val, a_po, a_zo, p_ptr, p_idx, p_val, p_po, p_zo,
-            r_ptr, r_idx, r_val, r_po, r_zo, sizes, vo, blocks, symmetric, coarse_inv, z, bl, res,
-            x_old):
+def _vcycle(rhs, levels, a_ptr, a_idx, a_val, a_po, a_zo, a_diag, a_inv, a_upper, p_ptr, p_idx,
+            p_val, p_po, p_zo, r_ptr, r_idx, r_val, r_po, r_zo, sizes, vo, blocks, symmetric,
+            coarse_inv, z, bl, res, x_old):
     """z = V-cycle(rhs) from z = 0 (pyamg's ``cycle="V"``); ``bl``, ``res``: level work vectors
     (the concatenation of every level's right-hand side and residual), ``x_old``: sweep scratch.
     ``symmetric``: a forward and a backward sweep before and after the coarse correction, else
@@ -185,7 +286,11 @@ def _vcycle(rhs, levels, a_ptr, a_idx, a_val, a_po, a_zo, p_ptr, p_idx, p_val, p
 
     Level ``l``'s matrices are the slices ``[po[l], po[l+1])`` of the concatenated ``ptr`` arrays
     (each its own indptr, from 0) and ``[zo[l], zo[l+1])`` of ``idx`` and ``val``; its vectors
-    the slice ``[vo[l], vo[l+1])``.
+    the slice ``[vo[l], vo[l+1])``. The level matrices ``A`` are stored split
+    (:func:`split_diagonal`): ``a_*`` hold the off-diagonal part, ``a_diag`` and ``a_inv`` (sliced
+    like the vectors) the diagonal and its inverse, ``a_upper`` where each row's columns above
+    the diagonal begin (:func:`_presmooth_from_zero`, the pre-smoothing of the default
+    forward-backward cycle on one block).
     """
     n0 = sizes[0]
     bl[:n0] = rhs
@@ -195,12 +300,17 @@ def _vcycle(rhs, levels, a_ptr, a_idx, a_val, a_po, a_zo, p_ptr, p_idx, p_val, p
     for lv in range(last):
         A = (a_ptr[a_po[lv]:a_po[lv + 1]], a_idx[a_zo[lv]:a_zo[lv + 1]],
              a_val[a_zo[lv]:a_zo[lv + 1]])
+        dg, inv = a_diag[vo[lv]:vo[lv + 1]], a_inv[vo[lv]:vo[lv + 1]]
         R = (r_ptr[r_po[lv]:r_po[lv + 1]], r_idx[r_zo[lv]:r_zo[lv + 1]],
              r_val[r_zo[lv]:r_zo[lv + 1]])
         zl, bll, rl = z[vo[lv]:vo[lv + 1]], bl[vo[lv]:vo[lv + 1]], res[vo[lv]:vo[lv + 1]]
-        for sweep in range(2 if symmetric else 1):  # forward (then backward)
-            _gauss_seidel(A[0], A[1], A[2], zl, bll, blocks[lv], sweep == 1, x_old)
-        _residual(A[0], A[1], A[2], zl, bll, rl)
+        if not symmetric and blocks[lv] == 1:
+            # the one forward sweep starts from z = 0: sweep and residual in one read
+            _presmooth_from_zero(A[0], A[1], A[2], inv, a_upper[vo[lv]:vo[lv + 1]], zl, bll, rl)
+        else:
+            for sweep in range(2 if symmetric else 1):  # forward (then backward)
+                _gauss_seidel(A[0], A[1], A[2], inv, zl, bll, blocks[lv], sweep == 1, x_old)
+            _residual(A[0], A[1], A[2], dg, zl, bll, rl)
         _matvec(R[0], R[1], R[2], rl, bl[vo[lv + 1]:vo[lv + 2]], False)
     # coarsest: dense pseudo-inverse
     oc = vo[last]
@@ -209,12 +319,13 @@ def _vcycle(rhs, levels, a_ptr, a_idx, a_val, a_po, a_zo, p_ptr, p_idx, p_val, p
     for lv in range(last - 1, -1, -1):
         A = (a_ptr[a_po[lv]:a_po[lv + 1]], a_idx[a_zo[lv]:a_zo[lv + 1]],
              a_val[a_zo[lv]:a_zo[lv + 1]])
+        inv = a_inv[vo[lv]:vo[lv + 1]]
         P = (p_ptr[p_po[lv]:p_po[lv + 1]], p_idx[p_zo[lv]:p_zo[lv + 1]],
              p_val[p_zo[lv]:p_zo[lv + 1]])
         zl, bll = z[vo[lv]:vo[lv + 1]], bl[vo[lv]:vo[lv + 1]]
         _matvec(P[0], P[1], P[2], z[vo[lv + 1]:vo[lv + 2]], zl, True)
         for sweep in range(0 if symmetric else 1, 2):  # (forward, then) backward
-            _gauss_seidel(A[0], A[1], A[2], zl, bll, blocks[lv], sweep == 1, x_old)
+            _gauss_seidel(A[0], A[1], A[2], inv, zl, bll, blocks[lv], sweep == 1, x_old)
 
 
 @njit(cache=True)
@@ -233,16 +344,18 @@ def _new_direction(z, beta, p):
 
 
 @njit(cache=True)
-def _pcg(ptr, idx, val, b, x, rtol, maxiter, levels, a_ptr, a_idx, a_val, a_po, a_zo, p_ptr,
-         p_idx, p_val, p_po, p_zo, r_ptr, r_idx, r_val, r_po, r_zo, sizes, vo, blocks, symmetric,
-         coarse_inv, z_all, bl, res, x_old):
+def _pcg(ptr, idx, val, b, x, rtol, maxiter, levels, a_ptr, a_idx, a_val, a_po, a_zo, a_diag,
+         a_inv, a_upper, p_ptr, p_idx, p_val, p_po, p_zo, r_ptr, r_idx, r_val, r_po, r_zo, sizes,
+         vo, blocks, symmetric, coarse_inv, z_all, bl, res, x_old):
     """CG on ``A x = b`` preconditioned by one V-cycle; ``x`` is the initial guess and the result.
 
     Returns (iterations, ||r|| / ||b|| of the recursive residual, breakdown flag)."""
     n = b.shape[0]
     r = np.empty(n)
     q = np.empty(n)
-    _residual(ptr, idx, val, x, b, r)
+    _matvec(ptr, idx, val, x, r, False)
+    for i in range(n):
+        r[i] = b[i] - r[i]
     bnorm = np.sqrt(_dot(b, b))
     if bnorm == 0.0:
         bnorm = 1.0
@@ -250,9 +363,9 @@ def _pcg(ptr, idx, val, b, x, rtol, maxiter, levels, a_ptr, a_idx, a_val, a_po, 
     rnorm = np.sqrt(_dot(r, r))
     if rnorm <= tol:
         return 0, rnorm / bnorm, False
-    _vcycle(r, levels, a_ptr, a_idx, a_val, a_po, a_zo, p_ptr, p_idx, p_val, p_po, p_zo, r_ptr,
-            r_idx, r_val, r_po, r_zo, sizes, vo, blocks, symmetric, coarse_inv, z_all, bl, res,
-            x_old)
+    _vcycle(r, levels, a_ptr, a_idx, a_val, a_po, a_zo, a_diag, a_inv, a_upper, p_ptr, p_idx,
+            p_val, p_po, p_zo, r_ptr, r_idx, r_val, r_po, r_zo, sizes, vo, blocks, symmetric,
+            coarse_inv, z_all, bl, res, x_old)
     p = z_all[:n].copy()
     rz = _dot(r, p)
     it = 0
@@ -267,9 +380,9 @@ def _pcg(ptr, idx, val, b, x, rtol, maxiter, levels, a_ptr, a_idx, a_val, a_po, 
         rnorm = np.sqrt(_dot(r, r))
         if rnorm <= tol:
             break
-        _vcycle(r, levels, a_ptr, a_idx, a_val, a_po, a_zo, p_ptr, p_idx, p_val, p_po, p_zo,
-                r_ptr, r_idx, r_val, r_po, r_zo, sizes, vo, blocks, symmetric, coarse_inv, z_all,
-                bl, res, x_old)
+        _vcycle(r, levels, a_ptr, a_idx, a_val, a_po, a_zo, a_diag, a_inv, a_upper, p_ptr, p_idx,
+                p_val, p_po, p_zo, r_ptr, r_idx, r_val, r_po, r_zo, sizes, vo, blocks, symmetric,
+                coarse_inv, z_all, bl, res, x_old)
         rz_new = _dot(r, z_all[:n])
         beta = rz_new / rz
         rz = rz_new
@@ -277,16 +390,22 @@ def _pcg(ptr, idx, val, b, x, rtol, maxiter, levels, a_ptr, a_idx, a_val, a_po, 
     return it, rnorm / bnorm, False
 
 
-def _concat(mats):
-    """One CSR array triple for several matrices, with each one's offsets into it."""
-    ptr = np.concatenate([m.indptr.astype(np.int64) for m in mats]) if mats else \
+def _concat_arrays(triples):
+    """One CSR array triple for several matrices given as (indptr, indices, data), with each
+    one's offsets into it."""
+    ptr = np.concatenate([t[0].astype(np.int64) for t in triples]) if triples else \
         np.zeros(1, np.int64)
-    idx = np.concatenate([m.indices.astype(np.uint32) for m in mats]) if mats else \
+    idx = np.concatenate([t[1].astype(np.uint32) for t in triples]) if triples else \
         np.zeros(0, np.uint32)
-    val = np.concatenate([m.data.astype(np.float64) for m in mats]) if mats else np.zeros(0)
-    po = np.cumsum([0] + [m.shape[0] + 1 for m in mats]).astype(np.int64)
-    zo = np.cumsum([0] + [m.nnz for m in mats]).astype(np.int64)
+    val = np.concatenate([t[2].astype(np.float64) for t in triples]) if triples else np.zeros(0)
+    po = np.cumsum([0] + [t[0].shape[0] for t in triples]).astype(np.int64)
+    zo = np.cumsum([0] + [t[1].shape[0] for t in triples]).astype(np.int64)
     return ptr, idx, val, po, zo
+
+
+def _concat(mats):
+    """One CSR array triple for several scipy CSR matrices, with each one's offsets into it."""
+    return _concat_arrays([(m.indptr, m.indices[:m.nnz], m.data[:m.nnz]) for m in mats])
 
 
 def hierarchy(A, smoother: str = "forward-backward"):
@@ -347,7 +466,13 @@ class VCycle:
         self.levels = len(levels)
         self.sizes = np.array([a.shape[0] for a in A], dtype=np.int64)
         self.vo = np.cumsum(np.concatenate([[0], self.sizes])).astype(np.int64)
-        self.a = _concat(A[:-1]) if len(A) > 1 else _concat([])
+        # the level matrices split into off-diagonal part and diagonal (split_diagonal)
+        split = [split_diagonal(a.indptr.astype(np.int64), a.indices.astype(np.uint32),
+                                a.data.astype(np.float64)) for a in A[:-1]]
+        self.a = _concat_arrays([t[:3] for t in split])
+        self.a_diag = np.concatenate([t[3] for t in split]) if split else np.zeros(0)
+        self.a_inv = np.concatenate([t[4] for t in split]) if split else np.zeros(0)
+        self.a_upper = np.concatenate([t[5] for t in split]) if split else np.zeros(0, np.int64)
         self.p = _concat([lv.P.tocsr() for lv in levels[:-1]])
         self.r = _concat([lv.R.tocsr() for lv in levels[:-1]])
         self.blocks = np.array([max(1, min(parallel_blocks, int(s) // MIN_BLOCK_ROWS))
@@ -363,8 +488,9 @@ class VCycle:
 
     def _arrays(self):
         """The hierarchy's arrays then the work vectors, in :func:`_vcycle`'s order."""
-        return (self.levels, *self.a, *self.p, *self.r, self.sizes, self.vo, self.blocks,
-                self.symmetric, self.coarse_inv, self._z, self._bl, self._res, self._x_old)
+        return (self.levels, *self.a, self.a_diag, self.a_inv, self.a_upper, *self.p, *self.r,
+                self.sizes, self.vo, self.blocks, self.symmetric, self.coarse_inv, self._z,
+                self._bl, self._res, self._x_old)
 
     def apply(self, rhs: np.ndarray) -> np.ndarray:
         """One V-cycle from zero on ``rhs`` (the preconditioner ``M rhs``), a new array."""

@@ -460,8 +460,8 @@ class VCycle:
         levels = ml.levels
         for lv in levels[:-1]:
             for m in (lv.A, lv.P, lv.R):
-                if not m.has_sorted_indices:
-                    m.sort_indices()
+                if not m.has_canonical_format:  # sorted columns, no duplicates (split_diagonal)
+                    m.sum_duplicates()
         A = [lv.A.tocsr() for lv in levels]
         self.levels = len(levels)
         self.sizes = np.array([a.shape[0] for a in A], dtype=np.int64)

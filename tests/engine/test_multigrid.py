@@ -107,3 +107,41 @@ def test_a_run_follows_the_reference_path():
     assert np.array_equal(af["id"], ar["id"])
     assert np.abs(af["x"] - ar["x"]).max() < 1e-9 * fast.l0
     assert np.abs(af["p"] - ar["p"]).max() < 1e-7 * 1000 * 9.81 * 0.3
+
+
+def test_split_matrix_and_the_fused_presmoothing_are_a_sweep_and_its_residual(dam_break_system):
+    """The split level matrix (off-diagonal CSR + diagonal) is the matrix; the pre-smoothing from
+    zero is pyamg's forward Gauss-Seidel sweep from zero, and its residual is b - A x, to
+    round-off; a row with a zero diagonal keeps x = 0 and its whole residual."""
+    import scipy.sparse as sp
+
+    from multiphase_mps.multigrid import _presmooth_from_zero, split_diagonal
+
+    A, b = dam_break_system
+    A = A.tolil()
+    A[5, 5] = 0.0  # a zero diagonal (its row kept), as pyamg's sweep leaves such a row alone
+    A = A.tocsr()
+    A.sort_indices()
+    off_ptr, off_idx, off_val, diag, inv_diag, upper = split_diagonal(
+        A.indptr.astype(np.int64), A.indices.astype(np.uint32), A.data)
+    n = A.shape[0]
+    rebuilt = sp.csr_matrix((off_val, off_idx, off_ptr), shape=A.shape) + sp.diags(diag)
+    assert abs(rebuilt - A).max() == 0.0
+    assert inv_diag[5] == 0.0 and np.all(inv_diag[diag != 0] == 1.0 / diag[diag != 0])
+    for i in (0, 5, n // 2, n - 1):  # upper[i]: the row's first column above i
+        cols = off_idx[off_ptr[i]:off_ptr[i + 1]]
+        assert np.all(cols[: upper[i] - off_ptr[i]] < i) and np.all(cols[upper[i] - off_ptr[i]:] > i)
+    x, r = np.zeros(n), np.empty(n)
+    _presmooth_from_zero(off_ptr, off_idx, off_val, inv_diag, upper, x, b, r)
+    x_ref = np.zeros(n)
+    pyamg.relaxation.relaxation.gauss_seidel(A, x_ref, b, iterations=1, sweep="forward")
+    assert np.linalg.norm(x - x_ref) <= 1e-13 * np.linalg.norm(x_ref)
+    assert x[5] == 0.0
+    assert np.linalg.norm(r - (b - A @ x)) <= 1e-12 * np.linalg.norm(b)
+
+
+def test_split_refuses_unsorted_columns():
+    from multiphase_mps.multigrid import split_diagonal
+
+    with pytest.raises(ValueError, match="sorted"):
+        split_diagonal(np.array([0, 2], np.int64), np.array([0, 0], np.uint32), np.ones(2))

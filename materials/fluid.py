@@ -105,7 +105,12 @@ def cohesive_pressure(sigma: float, l0: float, dim: int, re_factor: float = 2.1)
     """
     C = potential_coefficient(sigma, l0, dim, re_factor)
     re = re_factor * l0
-    s = sum(o[-1] ** 2 / r * max(-potential_derivative(r * l0, l0, re), 0.0)
+    # the kernel's Python function, not its compiled dispatcher: a call from Python compiles and
+    # caches an entry that names the module it was imported as, and a cache written under
+    # another name (the plugins import as ``mps_materials``, a checkout's folder is ``materials``)
+    # made ``mps run droplet`` fail with "No module named 'materials'" (session 21)
+    dP = potential_derivative.py_func
+    s = sum(o[-1] ** 2 / r * max(-dP(r * l0, l0, re), 0.0)
             for o, r in _offsets_above(dim, re_factor))
     return C * s / l0 ** (dim - 1)
 

@@ -23,11 +23,14 @@ def viscosity_laplacian(dest, v, mat, kind, start, nbr, w, src_mask, nu, lap_coe
             j = nbr[k]
             if kind[j] == DUMMY or not src_mask[mat[j]]:
                 continue
-            if kind[j] == MATERIAL:
+            if kind[j] == MATERIAL and mat[j] != mat[i]:
                 nuj = nu[mat[j]]
                 s = nui + nuj
                 nuij = 2.0 * nui * nuj / s if s > 0.0 else 0.0
             else:
+                # a wall, or the same fluid (its harmonic mean is its own value): no division per
+                # pair; the kernel on the 23.6k dam break 1.49 to 1.18 ms, the same sums here
+                # (minima of 100, one process, session 21)
                 nuij = nui
             f = lap_coef * nuij * w[k]
             for ax in range(dim):

@@ -409,7 +409,10 @@ class Simulation:
             st.ledger["collisions"] = st.ledger.get("collisions", 0.0) - de
         with T("number_density"):
             nl = self.nl_new
-            ops.refresh_number_density(x, nl.start, nl.j, nl.w, nl.re2, a["n"])
+            if nc:  # the collisions moved particles since the list was built: new weights
+                ops.refresh_number_density(x, nl.start, nl.j, nl.w, nl.re2, a["n"])
+            else:  # the list's weights are those of x* (the same sums, bit for bit)
+                ops.number_density(nl.start, nl.w, a["n"])
             a["neighbor_count"][:] = nl.count
             if self.multi_density:
                 _wall_density(a["kind"], a["mat"], a["rho"].copy(), nl.start, nl.j, a["rho"])

@@ -68,6 +68,22 @@ def _kinetic_energy(dest, inv_mass, v):
 
 
 @njit(cache=True)
+def _potential_energy(dest, inv_mass, x, gravity):
+    """-sum_i m_i x_i . g over ``dest`` [J/m in 2D, J in 3D]: one pass, where numpy's form
+    (``-dot(1/inv_mass[rows], x[rows] @ g)``) made four temporary arrays and took 0.4 ms per
+    step at 23.6k particles (the energy check runs every step)."""
+    s = 0.0
+    dim = x.shape[1]
+    for q in range(dest.shape[0]):
+        i = dest[q]
+        h = 0.0
+        for ax in range(dim):
+            h += x[i, ax] * gravity[ax]
+        s -= h / inv_mass[i]
+    return s
+
+
+@njit(cache=True)
 def _predict(dest, gravity, dt, acc, v, x):
     """Step 2 on the material particles ``dest``: ``a += g``, ``u* = u^n + dt a``,
     ``x* = x^n + dt u*`` (method.md section 2; in place). Sequential: at 20k particles a parallel
@@ -277,8 +293,8 @@ class Simulation:
         if rows is None:
             rows = np.flatnonzero(a["kind"] == MATERIAL)
         ke = _kinetic_energy(rows, a["inv_mass"], a["v"])
-        pe = -float(np.dot(1.0 / a["inv_mass"][rows], a["x"][rows] @ self.gravity))
-        return float(ke), pe
+        pe = _potential_energy(rows, a["inv_mass"], a["x"], np.asarray(self.gravity, np.float64))
+        return float(ke), float(pe)
 
     def _next_dt(self, vmax: float) -> float:
         if self.cfg.dt is not None:

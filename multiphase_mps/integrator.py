@@ -69,9 +69,9 @@ def _kinetic_energy(dest, inv_mass, v):
 
 @njit(cache=True)
 def _potential_energy(dest, inv_mass, x, gravity):
-    """-sum_i m_i x_i . g over ``dest`` [J/m in 2D, J in 3D]: one pass, where numpy's form
-    (``-dot(1/inv_mass[rows], x[rows] @ g)``) made four temporary arrays and took 0.4 ms per
-    step at 23.6k particles (the energy check runs every step)."""
+    """-sum_i m_i x_i . g over ``dest`` [J/m in 2D, J in 3D], in one pass: numpy's form
+    (``-dot(1/inv_mass[rows], x[rows] @ g)``) made four temporary arrays, and the energy check
+    runs it every step."""
     s = 0.0
     dim = x.shape[1]
     for q in range(dest.shape[0]):

@@ -18,6 +18,11 @@ pyamg's ``ruge_stuben_solver`` default (a forward-backward pair on each side); o
 that costs one more CG iteration per solve and less time (README, Speed). With ``blocks=1``
 the cycle is pyamg's with the same smoother to round-off (``tests/engine/test_multigrid.py``).
 
+Each level matrix is kept as its off-diagonal part and its diagonal (:func:`split_diagonal`),
+and the one forward sweep of the default cycle, which starts from zero, is fused with the
+residual after it (:func:`_presmooth_from_zero`): a V-cycle of the 2D dam break's PPE (21k
+unknowns) took 0.6 times as long as with pyamg's layout (session 21, README Speed).
+
 Threads. Gauss–Seidel is sequential; with ``blocks > 1`` each level's rows are split into that
 many contiguous blocks swept in parallel, each block reading the other blocks' values from
 before the sweep (the hybrid Gauss–Seidel of hypre, Baker et al. 2011, "Multigrid smoothers for
@@ -111,8 +116,8 @@ def split_diagonal(ptr, idx, val):
 
     The smoother and the level residuals read the diagonal from its own array: a Gauss–Seidel
     sweep then has no test for the diagonal entry in its inner loop and multiplies by the
-    stored ``1 / a_ii`` instead of dividing (session 21, the 2D PPE matrix above: a sweep 310
-    to 241 us, and 212 us with the two partial sums of :func:`_row_product`).
+    stored ``1 / a_ii`` instead of dividing (session 21, the 2D PPE matrix of
+    :func:`_row_product`: a sweep 310 to 241 us, and 212 us with its two partial sums).
 
     Returns (off_ptr, off_idx, off_val, diag, inv_diag, upper): ``inv_diag`` is 0 where ``a_ii``
     is 0 (such a row is left unchanged by a sweep, as pyamg's ``gauss_seidel`` leaves it);

@@ -96,7 +96,8 @@ def _pair_sum(i, x, p, rho, kind, start, nbr, w, phat, minimum, grad_coef, out):
             d = x[j, ax] - x[i, ax]
             r2 += d * d
         # one division per pair, not two (2/(rho_i + rho_j) and 1/r^2): the correction of the
-        # 23.6k-particle dam break 1.93 to 1.60 ms (minima of 100, one process, session 21)
+        # 23.6k-particle dam break 2.01 to 1.83 ms on one thread, 1.93 to 1.60 on two (minima
+        # of 100, old and new in one process, session 21)
         f = 2.0 * (pair_pressure(p[j], minimum) - phat) * w[k] / ((rho[i] + rho[j]) * r2)
         for ax in range(dim):
             out[i, ax] -= f * (x[j, ax] - x[i, ax])

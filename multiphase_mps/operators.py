@@ -161,6 +161,12 @@ def dynamic_stabilization(dest, x0, v, inv_mass, kind, mat, minimum_of, start, n
     """
     dim = x0.shape[1]
     l2 = l_ds * l_ds
+    # the end-of-step positions x0 + dt u once per particle, not once per pair and axis (the
+    # same values bit for bit; the pair loop then reads one array instead of two)
+    xe = np.empty_like(x0)
+    for i in prange(x0.shape[0]):
+        for ax in range(dim):
+            xe[i, ax] = x0[i, ax] + dt * v[i, ax]
     for q in prange(dest.shape[0]):
         i = dest[q]
         for ax in range(dim):
@@ -173,7 +179,7 @@ def dynamic_stabilization(dest, x0, v, inv_mass, kind, mat, minimum_of, start, n
                 continue
             s2 = 0.0
             for ax in range(dim):
-                d = (x0[j, ax] + dt * v[j, ax]) - (x0[i, ax] + dt * v[i, ax])
+                d = xe[j, ax] - xe[i, ax]
                 s2 += d * d
             if s2 >= l2 or s2 == 0.0:
                 continue
@@ -183,7 +189,7 @@ def dynamic_stabilization(dest, x0, v, inv_mass, kind, mat, minimum_of, start, n
                 du = du_max
             f = du * inv_mass[i] / (inv_mass[i] + inv_mass[j]) / s
             for ax in range(dim):
-                dv[i, ax] -= f * ((x0[j, ax] + dt * v[j, ax]) - (x0[i, ax] + dt * v[i, ax]))
+                dv[i, ax] -= f * (xe[j, ax] - xe[i, ax])
 
 
 @njit(cache=True, parallel=True)

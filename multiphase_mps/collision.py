@@ -41,6 +41,10 @@ def collide(x, v, inv_mass, kind, mat, start, nbr, dist_l0, restitution, l0, dt)
     ncoll = 0
     de = 0.0
     e = np.empty(dim)
+    # no pair collides beyond the largest collision distance: most pairs of the list (re is
+    # 2.1 l0, a at most about l0) are passed over before their material's a and b are looked up
+    a_max = dist_l0.max() * l0 if dist_l0.shape[0] else 0.0
+    a_max2 = a_max * a_max
     for i in range(x.shape[0]):
         if kind[i] != MATERIAL:
             continue
@@ -50,6 +54,13 @@ def collide(x, v, inv_mass, kind, mat, start, nbr, dist_l0, restitution, l0, dt)
             jm = kind[j] == MATERIAL
             if jm and j < i:
                 continue  # a material pair is handled once, from its lower index
+            r2 = 0.0
+            for ax in range(dim):
+                d = x[j, ax] - x[i, ax]
+                e[ax] = d
+                r2 += d * d
+            if r2 >= a_max2:
+                continue
             if jm:
                 mj = mat[j]
                 a = 0.5 * (dist_l0[mi] + dist_l0[mj]) * l0
@@ -57,11 +68,6 @@ def collide(x, v, inv_mass, kind, mat, start, nbr, dist_l0, restitution, l0, dt)
             else:
                 a = dist_l0[mi] * l0
                 b = restitution[mi]
-            r2 = 0.0
-            for ax in range(dim):
-                d = x[j, ax] - x[i, ax]
-                e[ax] = d
-                r2 += d * d
             if r2 >= a * a or r2 == 0.0:
                 continue
             r = np.sqrt(r2)

@@ -5,6 +5,7 @@ choose a resolution.
                                        [--out benchmarks/results/accuracy_cost] [--jobs 1]
     python benchmarks/accuracy_cost.py --vary courant=0.1,0.2,0.3,0.5,0.7,1.0 [--level 2] ...
     python benchmarks/accuracy_cost.py --vary ppe_rtol=1e-10,1e-8,1e-6,1e-4 [--level 2] ...
+    python benchmarks/accuracy_cost.py --cases dam_break --vary courant=0.1,0.2,0.3,0.4 --realizations 8
 
 Each run is ``multiphase_mps.run.simulate`` (the ``mps run`` path) at the default Courant number
 and PPE tolerance; its wall time excludes compilation (a warm-up step on a copy is run first).
@@ -24,7 +25,10 @@ levels) for each value of a solver setting instead, the first value the referenc
 each error against the reference value's and the largest value whose error stays within 10 %
 of it (for the dam break also the front's RMS difference from the reference run's); it writes
 ``OUT/vary_NAME.json`` and ``OUT/vary_NAME.png``. This is how the default Courant number and PPE
-tolerance are chosen from the errors rather than by habit.
+tolerance are chosen from the errors rather than by habit. ``--realizations K`` runs each value
+K times on lattices jittered by ``--jitter`` l0 (seeds 1..K) and judges the mean error, with its
+standard error, since one dam-break run's front error moves by up to 20 % with round-off alone
+(``OUT/vary_NAME_levelL_xK.json``, ``.png``).
 
 The observed order p of self-convergence is the slope of log(error against the finest run)
 over log(l0) for the coarser levels (errors against experiments plateau at the model's own limit
@@ -140,16 +144,101 @@ def plot(results: dict, path: Path) -> None:
     plt.close(fig)
 
 
-def vary(cases: list[str], name: str, values: list[str], level: int, jobs: int, out: Path) -> int:
-    """The ``--vary`` study (module docstring)."""
-    jobs_list = [(c, CASES[c][0][min(level, len(CASES[c][0]) - 1)], CASES[c][1], {name: v})
-                 for c in cases for v in values]
+def realization_statistics(rows: list[dict], name: str, values: list[str]) -> list[dict]:
+    """Per value of the varied setting: the mean error over its realizations, their standard
+    deviation and the standard error of the mean, and the mean's ratio to the reference value's
+    (the first) with that ratio's standard error (first-order propagation of both means' errors).
+
+    A realization that did not complete (stopped by detection) has no error; a value with any
+    such realization is marked ``all_completed = False`` and never qualifies."""
+    stats = []
+    for v in values:
+        rs = [r for r in rows if r["settings"][name] == v]
+        errs = np.array([r["error"] for r in rs if r["status"] == "completed" and r.get("error") is not None])
+        k = errs.size
+        mean = float(errs.mean()) if k else None
+        sd = float(errs.std(ddof=1)) if k > 1 else None
+        se = sd / np.sqrt(k) if sd is not None else None
+        stats.append({"value": v, "realizations": len(rs), "completed": int(k),
+                      "all_completed": bool(k == len(rs) and k > 0), "mean_error": mean,
+                      "sd_error": sd, "se_error": se,
+                      "wall_time_s_mean": float(np.mean([r["wall_time_s"] for r in rs])),
+                      "steps_mean": float(np.mean([r["steps"] for r in rs]))})
+    ref = stats[0]
+    for st in stats:
+        if st["mean_error"] is None or not ref["mean_error"]:
+            st["ratio"] = st["ratio_se"] = None
+            continue
+        q = st["mean_error"] / ref["mean_error"]
+        parts = [(s["se_error"] / s["mean_error"]) ** 2 for s in (st, ref)
+                 if s["se_error"] is not None and s["mean_error"]]
+        st["ratio"] = q
+        st["ratio_se"] = q * float(np.sqrt(sum(parts))) if st is not ref and parts else None
+    return stats
+
+
+def largest_within(stats: list[dict], bound: float = 1.10):
+    """The largest value such that it and every value between it and the reference completed
+    every realization with a mean error at most ``bound`` times the reference's."""
+    largest = None
+    for st in stats:
+        if not st["all_completed"] or st["ratio"] is None or st["ratio"] > bound:
+            break
+        largest = st["value"]
+    return largest
+
+
+def plot_vary(summary: dict, name: str, realizations: int, path: Path) -> None:
+    """Each case's mean error over the reference value's against the setting, with its standard
+    error; a value at which a run stopped on detection is marked (a red cross and the count)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    for case, summ in summary.items():
+        pts = [(float(st["value"]), st["ratio"], st["ratio_se"] or 0.0) for st in summ["by_value"]
+               if st["ratio"] is not None]
+        if pts:
+            xs, ys, es = zip(*pts)
+            ax.errorbar(xs, ys, yerr=es, fmt="o-", capsize=3, label=case)
+        for st in summ["by_value"]:
+            if not st["all_completed"]:
+                y = st["ratio"] if st["ratio"] is not None else 1.0
+                ax.plot(float(st["value"]), y, "x", color="red", ms=10, mew=2)
+                ax.annotate(f"{st['realizations'] - st['completed']}/{st['realizations']} stopped",
+                            (float(st["value"]), y), textcoords="offset points", xytext=(-30, 10),
+                            fontsize=7, color="red")
+    ax.axhline(1.1, color="k", lw=0.8, ls="--", label="10 % above the reference")
+    ax.set_xscale("log")
+    ax.set_xlabel(name)
+    ax.set_ylabel("error / error at the reference value" + (" (means)" if realizations > 1 else ""))
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def vary(cases: list[str], name: str, values: list[str], level: int, jobs: int, out: Path,
+         realizations: int = 1, jitter: float = 0.01) -> int:
+    """The ``--vary`` study (module docstring). With ``realizations`` K > 1 each value runs K
+    times on the initial lattice jittered by ``jitter`` l0 with seeds 1..K, and a value is judged
+    by its mean error over the K (:func:`realization_statistics`): the dam break's front error
+    moves by up to 20 % between runs that differ only by round-off, more than the 10 % the
+    criterion must resolve."""
+    def extra(v, k):
+        return {name: v} if realizations == 1 else {name: v, "jitter": f"{jitter:g}", "seed": str(k + 1)}
+
+    jobs_list = [(c, CASES[c][0][min(level, len(CASES[c][0]) - 1)], CASES[c][1], extra(v, k))
+                 for c in cases for v in values for k in range(realizations)]
     if jobs > 1:
         os.environ["NUMBA_NUM_THREADS"] = "1"
     with ProcessPoolExecutor(jobs) as pool:
         rows = list(pool.map(one_run, *zip(*jobs_list)))
     results = {c: [r for r in rows if r["case"] == c] for c in cases}
-    print(f"{'case':<12} {name:>10} {'steps':>6} {'wall s':>8} {'error':>9} {'/ ref':>7} "
+    print(f"{'case':<12} {name:>10} {'seed':>4} {'steps':>6} {'wall s':>8} {'error':>9} {'/ ref':>7} "
           f"{'vs ref run':>10}  status")
     summary = {}
     for case, rs in results.items():
@@ -157,23 +246,30 @@ def vary(cases: list[str], name: str, values: list[str], level: int, jobs: int, 
         for r in rs:
             ok = r["status"] == "completed" and r.get("error") is not None
             r["error_over_reference"] = r["error"] / ref["error"] if ok and ref.get("error") else None
-            r["difference_from_reference_run"] = front_difference(r, ref) \
-                if case == "dam_break" and ok else None
+            # the same seed's run at the reference value (the first value's realizations)
+            mate = next((q for q in rs if q["settings"][name] == values[0]
+                         and q["settings"].get("seed") == r["settings"].get("seed")), ref)
+            r["difference_from_reference_run"] = front_difference(r, mate) \
+                if case == "dam_break" and ok and mate.get("front_T") is not None else None
             e, q, d = r.get("error"), r["error_over_reference"], r["difference_from_reference_run"]
-            print(f"{case:<12} {r['settings'][name]:>10} {r['steps']:6d} {r['wall_time_s']:8.1f} "
+            print(f"{case:<12} {r['settings'][name]:>10} {r['settings'].get('seed', '-'):>4} "
+                  f"{r['steps']:6d} {r['wall_time_s']:8.1f} "
                   f"{'' if e is None else f'{e:9.4f}':>9} {'' if q is None else f'{q:7.3f}':>7} "
                   f"{'' if d is None else f'{d:10.4f}':>10}  {r['status']}")
-        within = [r["settings"][name] for r in rs
-                  if r["error_over_reference"] is not None and r["error_over_reference"] <= 1.10]
-        # the largest value such that it and every value between it and the reference qualify
-        largest = None
-        for r in rs:
-            if r["settings"][name] not in within:
-                break
-            largest = r["settings"][name]
-        summary[case] = {"reference": ref["settings"][name], "largest_within_10_percent": largest}
-        print(f"{case}: largest {name} with the error within 10 % of {name} = "
-              f"{ref['settings'][name]}'s: {largest}")
+        stats = realization_statistics(rs, name, values)
+        largest = largest_within(stats)
+        summary[case] = {"reference": values[0], "largest_within_10_percent": largest,
+                         "realizations": realizations, "jitter_l0": jitter if realizations > 1 else 0.0,
+                         "by_value": stats}
+        if realizations > 1:
+            for st in stats:
+                m, se, q, qse = st["mean_error"], st["se_error"], st["ratio"], st["ratio_se"]
+                print(f"{case:<12} {st['value']:>10} mean of {st['completed']}/{st['realizations']}: "
+                      f"{'-' if m is None else f'{m:.4f}'} +- {'-' if se is None else f'{se:.4f}'}"
+                      f"  / ref {'-' if q is None else f'{q:.3f}'} +- {'-' if qse is None else f'{qse:.3f}'}"
+                      f"  ({st['wall_time_s_mean']:.1f} s, {st['steps_mean']:.0f} steps)")
+        print(f"{case}: largest {name} with the {'mean ' if realizations > 1 else ''}error within "
+              f"10 % of {name} = {values[0]}'s: {largest}")
     for rs in results.values():
         for r in rs:
             r.pop("front_T", None), r.pop("front_Z", None)
@@ -181,29 +277,12 @@ def vary(cases: list[str], name: str, values: list[str], level: int, jobs: int, 
 
     report = {"machine": {"platform": platform.platform(), "cpus": os.cpu_count()},
               "date": time.strftime("%Y-%m-%d %H:%M:%S"), "jobs": jobs, "vary": name,
-              "values": values, "level": level, "summary": summary, "results": results}
-    (out / f"vary_{name}.json").write_text(json.dumps(json_safe(report), indent=1, allow_nan=False))
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6.5, 4.5))
-    for case, rs in results.items():
-        pts = [(float(r["settings"][name]), r["error_over_reference"]) for r in rs
-               if r["error_over_reference"] is not None]
-        if pts:
-            ax.plot(*zip(*pts), "o-", label=case)
-    ax.axhline(1.1, color="k", lw=0.8, ls="--", label="10 % above the reference")
-    ax.set_xscale("log")
-    ax.set_xlabel(name)
-    ax.set_ylabel("error / error at the reference value")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out / f"vary_{name}.png", dpi=130)
-    plt.close(fig)
-    print(f"wrote {out / f'vary_{name}.json'} and {out / f'vary_{name}.png'}")
+              "values": values, "level": level, "realizations": realizations,
+              "summary": summary, "results": results}
+    suffix = "" if realizations == 1 else f"_level{level}_x{realizations}"
+    (out / f"vary_{name}{suffix}.json").write_text(json.dumps(json_safe(report), indent=1, allow_nan=False))
+    plot_vary(summary, name, realizations, out / f"vary_{name}{suffix}.png")
+    print(f"wrote {out / f'vary_{name}{suffix}.json'} and {out / f'vary_{name}{suffix}.png'}")
     return 0
 
 
@@ -215,13 +294,18 @@ def main(argv=None) -> int:
     ap.add_argument("--vary", metavar="NAME=V1,V2,...",
                     help="one resolution, several values of a solver setting (the first the reference)")
     ap.add_argument("--level", type=int, default=2, help="with --vary: index of the resolution")
+    ap.add_argument("--realizations", type=int, default=1,
+                    help="with --vary: runs per value on jittered lattices (seeds 1..K), judged by their mean")
+    ap.add_argument("--jitter", type=float, default=0.01,
+                    help="with --realizations > 1: the lattice jitter [l0]")
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     cases = [c for c in args.cases.split(",") if c]
     if args.vary:
         name, values = args.vary.split("=", 1)
-        return vary(cases, name, values.split(","), args.level, args.jobs, out)
+        return vary(cases, name, values.split(","), args.level, args.jobs, out,
+                    args.realizations, args.jitter)
     t0 = time.perf_counter()
     jobs = [(c, l0, CASES[c][1]) for c in cases for l0 in CASES[c][0]]
     if args.jobs > 1:

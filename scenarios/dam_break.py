@@ -37,6 +37,17 @@ NAME = "dam_break"
 DESCRIPTION = "a water column collapses in an open tank; surge front against Koshizuka-Oka and Martin-Moyce"
 SNAPSHOT_TIMES = (0.1, 0.2, 0.3, 0.4)
 PILE_METRIC = "dune"  # grains: --plot draws the final dune with its fitted face
+#: the default Courant number of a liquid column (issue 5: the largest C whose errors stay within
+#: 10 % of those at C = 0.1, with a step of margin). ``benchmarks/accuracy_cost.py --cases
+#: hydrostatic,dam_break --vary courant=0.1,0.2,0.3,0.4,0.5,0.7 --level 3 --realizations 8`` (the
+#: default l0, lattices jittered by 0.01 l0, session 22): the mean front error against Koshizuka &
+#: Oka is 0.0619 +- 0.0024 at C = 0.1, 0.0629, 0.0611, 0.0576 and 0.0565 +- 0.0019 at 0.2 to 0.5,
+#: with every run completed, and at 0.7 four runs of eight stop on detection; at l0 = 0.15/15,
+#: 0.15/20 and 0.15/30 (six runs each) C = 0.4 is within 4 % of C = 0.2, and at 0.15/70 and in 3D it
+#: completes. The step costs more at C = 0.4 (more CG iterations from the warm start): the default
+#: run takes 0.66 of the time at C = 0.2 for half the steps. Grains keep 0.2: their cargo dump stops
+#: on detection from C = 0.3 on (README, Speed)
+LIQUID_COURANT = 0.4
 
 
 @dataclass(frozen=True)
@@ -61,16 +72,21 @@ class Params(RunParams):
     friction_blocks: int = param(None, "", "override of a granular material's friction_blocks: "
                                  "blocks of grains whose friction pairs are swept in parallel",
                                  type=int, lo=1, hi=64, optional=True)
+    courant: float = param(None, "", "Courant number C of the adaptive step dt = C l0 / U (none: "
+                           f"{LIQUID_COURANT:g} for a liquid column, chosen from the front error, "
+                           "0.2 for grains)", lo=0.0, lo_open=True, hi=1.0, optional=True, type=float)
 
     def __post_init__(self):
         super().__post_init__()
         # defaults that depend on the material: the paper's water and grain cases differ
-        if self.l0 is None or self.end_time is None:
+        if self.l0 is None or self.end_time is None or self.courant is None:
             granular = granular_material(self.material, self.mu).kind == "granular"
             if self.l0 is None:
                 object.__setattr__(self, "l0", 0.005 if granular else 0.15 / 46)
             if self.end_time is None:
                 object.__setattr__(self, "end_time", 10.0 if granular else 1.0)
+            if self.courant is None:
+                object.__setattr__(self, "courant", 0.2 if granular else LIQUID_COURANT)
         if self.column_width >= self.tank_length:
             raise InputError("column_width", f"got {self.column_width:g} m: allowed (0, "
                              f"{self.tank_length:g}) m (the column must fit in the tank)")

@@ -31,6 +31,11 @@ class SolverConfig:
     ppe_reuse : int
         Most time steps one multigrid hierarchy of the PPE serves
         (:class:`~multiphase_mps.ppe_reuse.HierarchyReuse`; 1 rebuilds it every step).
+    ppe_reuse_submerged : str
+        What a particle that was a free-surface row when the hierarchy was built and is an
+        interior one now does to that hierarchy: ``"rebuild"`` it, or ``"keep"`` it (the cost
+        balance in CG iterations alone decides); ``"auto"`` (default): keep in a scene without
+        grains, rebuild with grains (:func:`submerged_rule_for`).
     ppe_method, ppe_smoother, ppe_smoother_blocks
         The solve (``"amg-cg"``: compiled CG and V-cycle; ``"amg-cg-scipy"``: scipy's CG with
         pyamg's cycle, the reference path; ``"direct"``: sparse LU, small tests), the multigrid
@@ -85,6 +90,7 @@ class SolverConfig:
     ppe_rtol: float = 1e-8
     ppe_gamma: float | None = None
     ppe_reuse: int = 20
+    ppe_reuse_submerged: str = "auto"
     compressibility: float = 1e-9
     ppe_method: str = "amg-cg"
     ppe_smoother: str = "forward-backward"
@@ -105,6 +111,26 @@ class SolverConfig:
 
     def beta(self, dim: int) -> float:
         return self.surface_beta if self.surface_beta is not None else (0.97 if dim == 2 else 0.98)
+
+
+def submerged_rule_for(materials) -> str:
+    """What a submerged surface row does to a reused multigrid hierarchy in a scene of these
+    materials (``ppe_reuse_submerged="auto"``): ``"keep"`` without grains, ``"rebuild"`` with them.
+
+    The hierarchy holds a particle that was a surface row at its build as an isolated point;
+    once it is interior, CG needs more iterations, and the cost balance of
+    :class:`~multiphase_mps.ppe_reuse.HierarchyReuse` rebuilds when they outweigh a set-up. The
+    rule "rebuild at once" (commit 7a28def) was set from one run per case, and with realizations it
+    buys no accuracy (session 22, the dam break at C = 0.4, lattices jittered by 0.01 l0; mean
+    front error against Koshizuka & Oka): at 0.15/30, 8 runs each, 0.0834 +- 0.0030 keeping the
+    hierarchy, 0.0851 +- 0.0029 rebuilding, 0.0826 +- 0.0019 rebuilt every step; at the default
+    0.15/46, 6 runs each, 0.0556 +- 0.0018 against 0.0590 +- 0.0016. Keeping it, the runs took
+    0.84 and 0.86 of the time (78 against 189 and 120 against 303 set-ups, 13.8 against 11.3 and
+    14.9 against 12.3 CG iterations per step). In the default cargo dump (0.8 s, one thread) the
+    PPE took about as long either way (set-up 5.5 against 12.2 s, solve 14.0 against 8.8 s:
+    18.1 against 11.6 iterations), and the grains' outcome turns on round-off (README, Grains),
+    so scenes with grains keep the former rule."""
+    return "rebuild" if any(m.kind == "granular" for m in materials) else "keep"
 
 
 def wall_rows_for(materials) -> str:

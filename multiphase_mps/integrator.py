@@ -25,7 +25,7 @@ from . import operators as ops
 from .buoyancy import buoyancy_correction
 from .collision import collide
 from .config import (GAMMA_AFTER_CORRECTION, GAMMA_DEFAULT, SolverConfig, check_density_ratio,
-                     check_fixed_dt, viscous_dt_limit, wall_rows_for)
+                     check_fixed_dt, submerged_rule_for, viscous_dt_limit, wall_rows_for)
 from .errors import InputError, SimulationUnstable
 from .kernel import lattice_constants
 from .neighbors import NeighborList, cell_sort_permutation
@@ -173,6 +173,9 @@ class Simulation:
                                          + [False])
         if config.ppe_walls == "auto":
             config = self.cfg = replace(config, ppe_walls=wall_rows_for(self.active_materials))
+        if config.ppe_reuse_submerged == "auto":
+            config = self.cfg = replace(
+                config, ppe_reuse_submerged=submerged_rule_for(self.active_materials))
         # the pair stabilisation acts on pairs of consistent-form particles only: none, none run
         self.stabilized = config.ds_distance > 0.0 and scene.gravity > 0.0 and any(
             m.pressure_gradient == "consistent" for m in self.active_materials)
@@ -211,7 +214,8 @@ class Simulation:
                                   smoother_blocks=config.ppe_smoother_blocks)
         self.hierarchy = None if config.ppe_method == "direct" else \
             HierarchyReuse(config.ppe_reuse, compiled=config.ppe_method == "amg-cg",
-                           smoother=config.ppe_smoother, smoother_blocks=config.ppe_smoother_blocks)
+                           smoother=config.ppe_smoother, smoother_blocks=config.ppe_smoother_blocks,
+                           rebuild_on_submerged=config.ppe_reuse_submerged == "rebuild")
         self.nl_old = NeighborList(self.lattice.re)
         self.nl_new = NeighborList(self.lattice.re)
         self.timers = StageTimer()

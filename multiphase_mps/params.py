@@ -174,6 +174,11 @@ class RunParams:
                            choices=("auto", "neumann", "poisson"))
     ppe_reuse: int = param(20, "steps", "most time steps one multigrid hierarchy of the PPE is reused "
                            "(1: rebuilt every step; see multiphase_mps.ppe_reuse)", lo=1, hi=1000)
+    ppe_reuse_submerged: str = param("auto", "", "when a free-surface particle of the hierarchy's "
+                                     "build is interior now: rebuild the hierarchy, or keep it "
+                                     "(the iteration cost balance decides); auto: keep without "
+                                     "grains, rebuild with grains (see multiphase_mps.config)",
+                                     type=str, choices=("auto", "keep", "rebuild"))
     ppe_method: str = param("amg-cg", "", "the PPE solve: amg-cg (CG and the multigrid V-cycle "
                             "compiled), or amg-cg-scipy (scipy's CG with pyamg's own cycle, the "
                             "reference path; see multiphase_mps.multigrid)", type=str,

@@ -24,8 +24,9 @@ is smallest when the newest excess reaches it, so the hierarchy is rebuilt once
 ``e_L > (SETUP_COST + sum e_k) / L``. A calm scene (a resting column: about 0.3 extra iterations
 after 20 steps) keeps its hierarchy for up to ``max_steps``; a splashing one, whose particles
 enter and leave the free surface every step, rebuilds every few steps. It is also rebuilt when
-there is none, when particles were added or removed, and when a particle that was a surface row
-at the build is an interior one now (:meth:`HierarchyReuse.preconditioner` says why).
+there is none, when particles were added or removed, and, with ``rebuild_on_submerged`` (scenes
+with grains, :func:`~multiphase_mps.config.submerged_rule_for`), when a particle that was a
+surface row at the build is an interior one now (:meth:`HierarchyReuse.preconditioner`).
 
 Exact resume: the matrix the hierarchy was built from is part of the run state
 (:attr:`~multiphase_mps.state.RunState.store`), and the build step, particle count and iteration
@@ -68,12 +69,17 @@ class HierarchyReuse:
         The multigrid smoother (:data:`~multiphase_mps.multigrid.SMOOTHERS`).
     smoother_blocks : int
         Gauss–Seidel blocks of the compiled cycle (:mod:`~multiphase_mps.multigrid`).
+    rebuild_on_submerged : bool
+        Rebuild as soon as a particle that was a surface row at the build is an interior one
+        (:meth:`preconditioner`); False leaves that to the cost balance.
     """
 
     def __init__(self, max_steps: int = 20, setup_cost: float = SETUP_COST, compiled: bool = True,
-                 smoother: str = "forward-backward", smoother_blocks: int = 1):
+                 smoother: str = "forward-backward", smoother_blocks: int = 1,
+                 rebuild_on_submerged: bool = True):
         if max_steps < 1:
             raise ValueError("max_steps must be at least 1")
+        self.rebuild_on_submerged = bool(rebuild_on_submerged)
         self.max_steps = int(max_steps)
         self.setup_cost = float(setup_cost)
         self.compiled = bool(compiled)
@@ -100,20 +106,24 @@ class HierarchyReuse:
         """Return (M, seconds): the V-cycle preconditioner for ``A``, new or reused (a
         :class:`~multiphase_mps.multigrid.VCycle`, or with ``compiled=False`` pyamg's operator).
 
-        ``dirichlet`` flags the unknowns that are free-surface (``p = 0``) rows now. A particle
-        that was a surface row when the hierarchy was built and is an interior one now forces a
-        rebuild: the hierarchy holds it as an isolated point, so its coarse levels cannot correct
-        it, and CG then meets its residual bound with the pressure error gathered exactly where
-        such particles are, at the moving surface (a dam break's surge front moved by up to 16 %
-        of the front error, measured against a rebuild every step at l0 = 0.15/30).
+        ``dirichlet`` flags the unknowns that are free-surface (``p = 0``) rows now. The
+        hierarchy holds a particle that was a surface row at its build as an isolated point, so
+        its coarse levels cannot correct it once it is interior, and CG needs more iterations.
+        With ``rebuild_on_submerged`` such a particle forces a rebuild (the rule since commit 7a28def,
+        set from one run per case: a dam break's front error at l0 = 0.15/30 read 0.108 against
+        0.093 with a rebuild every step, within the 0.068 to 0.111 that round-off alone gives);
+        without it the cost balance decides (:func:`~multiphase_mps.config.submerged_rule_for`
+        has the measurements over realizations).
         """
         t0 = time.perf_counter()
         h = state.extra.get(KEY)
-        if not rebuild and h is not None and h["unknowns"] == A.shape[0]:
+        if self.rebuild_on_submerged and not rebuild and h is not None \
+                and h["unknowns"] == A.shape[0]:
             was_surface = state.store.get(f"{KEY}.surface")
             rebuild = was_surface is None or bool(np.any(was_surface & ~dirichlet))
         if rebuild or h is None or h["unknowns"] != A.shape[0]:
-            state.store[f"{KEY}.surface"] = dirichlet.copy()
+            if self.rebuild_on_submerged:
+                state.store[f"{KEY}.surface"] = dirichlet.copy()
             token = h["token"] + 1 if h is not None else 1
             for name in _ARRAYS:
                 state.store[f"{KEY}.{name}"] = getattr(A, name).copy()

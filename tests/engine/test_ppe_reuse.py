@@ -71,21 +71,41 @@ def test_a_resumed_run_rebuilds_the_same_hierarchy(tmp_path):
         assert np.array_equal(sim.state.arrays[k], other.state.arrays[k]), k
 
 
-def test_a_surface_particle_turned_interior_forces_a_rebuild():
+def test_a_surface_particle_turned_interior_forces_a_rebuild_where_asked():
     from pyamg.gallery import poisson
 
     A = poisson((10, 10), format="csr")
-    st = _state(n=100)
-    h = HierarchyReuse(max_steps=50)
     was = np.zeros(100, bool)
     was[:10] = True  # the top row: free surface at the build
-    h.preconditioner(A, was, st, rebuild=True)
-    assert h.builds == 1
-    now = was.copy()
-    now[50] = True  # an interior particle reaches the surface: the hierarchy still serves
-    h.preconditioner(A, now, st, rebuild=False)
-    assert h.builds == 1
-    now[3] = False  # a surface particle is submerged: its row was isolated in the hierarchy
-    h.preconditioner(A, now, st, rebuild=False)
-    assert h.builds == 2
-    assert np.array_equal(st.store[f"{KEY}.surface"], now)
+    for rule in (True, False):
+        st = _state(n=100)
+        h = HierarchyReuse(max_steps=50, rebuild_on_submerged=rule)
+        h.preconditioner(A, was, st, rebuild=True)
+        assert h.builds == 1
+        now = was.copy()
+        now[50] = True  # an interior particle reaches the surface: the hierarchy still serves
+        h.preconditioner(A, now, st, rebuild=False)
+        assert h.builds == 1
+        now[3] = False  # a surface particle is submerged: its row was isolated in the hierarchy
+        h.preconditioner(A, now, st, rebuild=False)
+        assert h.builds == (2 if rule else 1)
+        if rule:
+            assert np.array_equal(st.store[f"{KEY}.surface"], now)
+        else:  # nothing to compare against later: no copy of the flags is kept
+            assert f"{KEY}.surface" not in st.store
+
+
+def test_the_rule_follows_the_scene_and_a_kept_hierarchy_still_meets_the_tolerance():
+    """``ppe_reuse_submerged=auto``: kept without grains, rebuilt with them. A water dam break
+    that keeps its hierarchy through its splashing start builds fewer hierarchies than with the
+    rule, and every solve still meets rtol (the recursive residual, checked against b - A x)."""
+    sims = {rule: prepare("dam_break", {"l0": "0.01", "end_time": "0.2",
+                                        "ppe_reuse_submerged": rule})[2] for rule in ("auto", "rebuild")}
+    assert sims["auto"].cfg.ppe_reuse_submerged == "keep"
+    assert prepare("dam_break", {"material": "grains_mu02", "l0": "0.01"})[2].cfg.ppe_reuse_submerged \
+        == "rebuild"
+    for sim in sims.values():
+        for _ in range(60):  # through the collapse's first 0.09 s
+            sim.step()
+            assert sim.ppe.last.converged and sim.ppe.last.residual <= 10 * sim.ppe.rtol
+    assert sims["auto"].hierarchy.builds < sims["rebuild"].hierarchy.builds

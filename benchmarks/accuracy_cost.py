@@ -196,9 +196,24 @@ def plot_vary(summary: dict, name: str, realizations: int, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    def numeric(v):
+        try:
+            float(v)
+        except ValueError:
+            return False
+        return True
+
+    values = [st["value"] for summ in summary.values() for st in summ["by_value"]]
+    # a numeric setting on a log axis; a named one (e.g. keep / rebuild) in its given order
+    categorical = not all(numeric(v) for v in values)
+    order = list(dict.fromkeys(values))
+
+    def xpos(v):
+        return float(order.index(v)) if categorical else float(v)
+
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
     for case, summ in summary.items():
-        pts = [(float(st["value"]), st["ratio"], st["ratio_se"] or 0.0) for st in summ["by_value"]
+        pts = [(xpos(st["value"]), st["ratio"], st["ratio_se"] or 0.0) for st in summ["by_value"]
                if st["ratio"] is not None]
         if pts:
             xs, ys, es = zip(*pts)
@@ -206,12 +221,15 @@ def plot_vary(summary: dict, name: str, realizations: int, path: Path) -> None:
         for st in summ["by_value"]:
             if not st["all_completed"]:
                 y = st["ratio"] if st["ratio"] is not None else 1.0
-                ax.plot(float(st["value"]), y, "x", color="red", ms=10, mew=2)
+                ax.plot(xpos(st["value"]), y, "x", color="red", ms=10, mew=2)
                 ax.annotate(f"{st['realizations'] - st['completed']}/{st['realizations']} stopped",
-                            (float(st["value"]), y), textcoords="offset points", xytext=(-30, 10),
+                            (xpos(st["value"]), y), textcoords="offset points", xytext=(-30, 10),
                             fontsize=7, color="red")
     ax.axhline(1.1, color="k", lw=0.8, ls="--", label="10 % above the reference")
-    ax.set_xscale("log")
+    if categorical:
+        ax.set_xticks(range(len(order)), order)
+    else:
+        ax.set_xscale("log")
     ax.set_xlabel(name)
     ax.set_ylabel("error / error at the reference value" + (" (means)" if realizations > 1 else ""))
     ax.grid(True, which="both", alpha=0.3)

@@ -32,7 +32,10 @@ standard error, since one dam-break run's front error moves by up to 20 % with r
 
 The observed order p of self-convergence is the slope of log(error against the finest run)
 over log(l0) for the coarser levels (errors against experiments plateau at the model's own limit
-and cannot show an order). Prints a table, writes ``OUT/accuracy_cost.json`` and
+and cannot show an order). With ``--realizations K`` (no ``--vary``) each level runs K times on
+jittered lattices and is judged by its mean error, and the dam break's self-convergence compares
+mean fronts (:func:`mean_of_levels`; ``OUT/accuracy_cost_xK.json``, ``.png``): one run's order
+moves from 1.5 to 3.1 between runs that differ by round-off. Prints a table, writes ``OUT/accuracy_cost.json`` and
 ``OUT/accuracy_cost.png`` (error against wall time, log-log).
 """
 from __future__ import annotations
@@ -94,6 +97,43 @@ def one_run(case: str, l0: float, fixed: dict, extra: dict | None = None) -> dic
     elif case == "cargo_dump":
         row["angle_deg"] = m["pile"]["angle_mean_deg"]
     return row
+
+
+def mean_of_levels(rows: list[dict]) -> list[dict]:
+    """One row per (case, l0) from its realizations (``--realizations`` without ``--vary``): the
+    mean error with its standard error and range, the mean wall time and steps, and for the dam
+    break the mean front Z(T) (each realization interpolated on the first one's T), so that the
+    self-convergence compares mean fronts, whose round-off scatter is the realizations' over
+    sqrt(K). A level with a run stopped on detection keeps ``status`` of that run."""
+    out = []
+    for key in dict.fromkeys((r["case"], r["l0"]) for r in rows):
+        rs = [r for r in rows if (r["case"], r["l0"]) == key]
+        done = [r for r in rs if r["status"] == "completed"]
+        agg = {k: rs[0][k] for k in ("case", "l0", "particles", "courant", "ppe_rtol")}
+        agg.update(status="completed" if len(done) == len(rs) else
+                   next(r["status"] for r in rs if r["status"] != "completed"),
+                   realizations=len(rs), completed=len(done), settings=rs[0]["settings"],
+                   wall_time_s=float(np.mean([r["wall_time_s"] for r in rs])),
+                   steps=int(round(np.mean([r["steps"] for r in rs]))),
+                   particle_steps_per_s=float(np.mean([r["particle_steps_per_s"] for r in rs])),
+                   ppe_iterations_mean=float(np.mean([r["ppe_iterations_mean"] for r in rs])))
+        errs = np.array([r["error"] for r in done if r.get("error") is not None])
+        agg["error"] = float(errs.mean()) if errs.size else None
+        agg["error_se"] = float(errs.std(ddof=1) / np.sqrt(errs.size)) if errs.size > 1 else None
+        agg["error_range"] = [float(errs.min()), float(errs.max())] if errs.size else None
+        mm = [r["error_vs_martin_moyce"] for r in done if r.get("error_vs_martin_moyce") is not None]
+        if mm:
+            agg["error_vs_martin_moyce"] = float(np.mean(mm))
+        if done and all(r.get("front_T") is not None for r in done):
+            T = np.asarray(done[0]["front_T"])
+            agg["front_T"] = T.tolist()
+            agg["front_Z"] = np.mean([np.interp(T, np.asarray(r["front_T"]), np.asarray(r["front_Z"]))
+                                      for r in done], axis=0).tolist()
+        angles = [r["angle_deg"] for r in done if r.get("angle_deg") is not None]
+        if done and len(angles) == len(done):
+            agg["angle_deg"] = float(np.mean(angles))
+        out.append(agg)
+    return out
 
 
 def self_convergence(rows: list[dict], key) -> None:
@@ -313,7 +353,8 @@ def main(argv=None) -> int:
                     help="one resolution, several values of a solver setting (the first the reference)")
     ap.add_argument("--level", type=int, default=2, help="with --vary: index of the resolution")
     ap.add_argument("--realizations", type=int, default=1,
-                    help="with --vary: runs per value on jittered lattices (seeds 1..K), judged by their mean")
+                    help="runs per level (or, with --vary, per value) on jittered lattices (seeds "
+                         "1..K), judged by their mean")
     ap.add_argument("--jitter", type=float, default=0.01,
                     help="with --realizations > 1: the lattice jitter [l0]")
     args = ap.parse_args(argv)
@@ -325,11 +366,18 @@ def main(argv=None) -> int:
         return vary(cases, name, values.split(","), args.level, args.jobs, out,
                     args.realizations, args.jitter)
     t0 = time.perf_counter()
-    jobs = [(c, l0, CASES[c][1]) for c in cases for l0 in CASES[c][0]]
+    k_runs = args.realizations
+    seeds = [None] if k_runs == 1 else [{"jitter": f"{args.jitter:g}", "seed": str(k + 1)}
+                                        for k in range(k_runs)]
+    jobs = [(c, l0, CASES[c][1], extra) for c in cases for l0 in CASES[c][0] for extra in seeds]
     if args.jobs > 1:
         os.environ["NUMBA_NUM_THREADS"] = "1"
     with ProcessPoolExecutor(args.jobs) as pool:
         rows = list(pool.map(one_run, *zip(*jobs)))
+    runs = None
+    if k_runs > 1:  # each level judged by the mean of its realizations
+        runs = [{k: v for k, v in r.items() if k not in ("front_T", "front_Z")} for r in rows]
+        rows = mean_of_levels(rows)
     results = {c: [r for r in rows if r["case"] == c] for c in cases}
     if "dam_break" in results:
         self_convergence(results["dam_break"], front_difference)
@@ -350,12 +398,14 @@ def main(argv=None) -> int:
     for case, rs in results.items():
         for r in rs:
             e, ef, p = r.get("error"), r.get("error_vs_finest"), r.get("observed_order")
+            se = r.get("error_se")
             print(f"{case:<12} {r['l0']:9.5f} {r['particles']:9d} {r['steps']:6d} {r['wall_time_s']:8.1f} "
                   f"{r['particle_steps_per_s']:10.3g} {r['courant']:4.2f} {r['ppe_rtol']:6.0e} "
                   f"{'' if e is None else f'{e:9.4f}':>9} {'' if ef is None else f'{ef:9.4f}':>9} "
                   f"{'' if p is None else f'{p:6.2f}':>6}  {r['status']}"
                   + (f"  (vs Martin-Moyce {r['error_vs_martin_moyce']:.4f})" if "error_vs_martin_moyce" in r else "")
-                  + (f"  angle {r['angle_deg']:.2f} deg" if r.get("angle_deg") is not None else ""))
+                  + (f"  angle {r['angle_deg']:.2f} deg" if r.get("angle_deg") is not None else "")
+                  + (f"  (mean of {r['completed']}/{r['realizations']}, se {se:.4f})" if se is not None else ""))
     for rs in results.values():
         for r in rs:
             r.pop("front_T", None), r.pop("front_Z", None)
@@ -363,12 +413,16 @@ def main(argv=None) -> int:
                           "python": sys.version.split()[0]},
               "date": time.strftime("%Y-%m-%d %H:%M:%S"), "jobs": args.jobs,
               "wall_s": time.perf_counter() - t0, "errors": {c: CASES[c][2] for c in cases},
+              "realizations": k_runs, "jitter_l0": args.jitter if k_runs > 1 else 0.0,
               "results": results}
+    if runs is not None:
+        report["runs"] = runs
     from multiphase_mps.output import json_safe
 
-    (out / "accuracy_cost.json").write_text(json.dumps(json_safe(report), indent=1, allow_nan=False))
-    plot(results, out / "accuracy_cost.png")
-    print(f"wrote {out / 'accuracy_cost.json'} and {out / 'accuracy_cost.png'}")
+    stem = "accuracy_cost" if k_runs == 1 else f"accuracy_cost_x{k_runs}"
+    (out / f"{stem}.json").write_text(json.dumps(json_safe(report), indent=1, allow_nan=False))
+    plot(results, out / f"{stem}.png")
+    print(f"wrote {out / f'{stem}.json'} and {out / f'{stem}.png'}")
     return 0
 
 

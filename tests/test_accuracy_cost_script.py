@@ -76,3 +76,36 @@ def test_vary_with_realizations_end_to_end(tmp_path):
         assert s["completed"] == 2 and s["mean_error"] == pytest.approx(np.mean(errs))
     # the two seeds are different packings: their errors differ
     assert len({q["error"] for q in runs}) == 4
+
+
+def test_levels_are_judged_by_the_mean_of_their_realizations():
+    """``--realizations`` without ``--vary``: one row per level with the mean error, its standard
+    error, and the dam break's mean front on the first realization's times."""
+    ac = load_script("accuracy_cost")
+    T = [0.0, 1.0, 2.0]
+
+    def run(l0, err, Z, T_run=T, status="completed"):
+        return {"case": "dam_break", "l0": l0, "particles": 100, "courant": 0.4, "ppe_rtol": 1e-8,
+                "status": status, "settings": {}, "wall_time_s": 2.0, "steps": 10,
+                "particle_steps_per_s": 500.0, "ppe_iterations_mean": 8.0, "error": err,
+                "error_vs_martin_moyce": None if err is None else 2 * err, "front_T": T_run,
+                "front_Z": Z}
+
+    rows = [run(0.01, 0.10, [1.0, 2.0, 3.0]), run(0.01, 0.14, [1.0, 3.5], T_run=[0.0, 2.0]),
+            run(0.005, 0.05, [1.0, 1.5, 2.0])]
+    coarse, fine = ac.mean_of_levels(rows)
+    assert (coarse["l0"], coarse["realizations"], coarse["completed"]) == (0.01, 2, 2)
+    assert coarse["error"] == pytest.approx(0.12)
+    assert coarse["error_se"] == pytest.approx(np.std([0.10, 0.14], ddof=1) / np.sqrt(2))
+    assert coarse["error_vs_martin_moyce"] == pytest.approx(0.24)
+    # the second front (given at T = 0 and 2 only) interpolated on the first one's T
+    assert coarse["front_Z"] == pytest.approx([1.0, (2.0 + 2.25) / 2, (3.0 + 3.5) / 2])
+    assert fine["error_se"] is None and fine["error"] == pytest.approx(0.05)
+    # the self-convergence then compares the mean fronts
+    ac.self_convergence([coarse, fine], ac.front_difference)
+    assert coarse["error_vs_finest"] == pytest.approx(
+        np.sqrt(np.mean((np.array([1.0, 2.125, 3.25]) - np.array([1.0, 1.5, 2.0])) ** 2)))
+    # a level with a run stopped on detection says so
+    stopped = ac.mean_of_levels([run(0.01, 0.10, [1.0, 2.0, 3.0]),
+                                 run(0.01, None, None, T_run=None, status="unstable")])
+    assert stopped[0]["status"] == "unstable" and stopped[0]["completed"] == 1

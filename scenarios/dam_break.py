@@ -44,10 +44,12 @@ PILE_METRIC = "dune"  # grains: --plot draws the final dune with its fitted face
 #: Oka is 0.0619 +- 0.0024 at C = 0.1, 0.0629, 0.0611, 0.0576 and 0.0565 +- 0.0019 at 0.2 to 0.5,
 #: with every run completed, and at 0.7 four runs of eight stop on detection; at l0 = 0.15/15,
 #: 0.15/20 and 0.15/30 (six runs each) C = 0.4 is within 4 % of C = 0.2, and at 0.15/70 and in 3D it
-#: completes, to T = 3.1 and over the default 1 s. The step costs more at C = 0.4 (more CG
+#: completes to T = 3.1; the default 1 s completes at 0.15/30, /46 and /70. The step costs more at
+#: C = 0.4 (more CG
 #: iterations from the warm start, more hierarchy rebuilds): the run to T = 3.1 took 0.66 of its
-#: time at C = 0.2 for half the steps, and 0.46 once a submerged surface row no longer forces a
-#: rebuild (``multiphase_mps.config.submerged_rule_for``). Grains keep 0.2: their cargo dump stops
+#: time at C = 0.2 for half the steps, and about 0.55 once a submerged surface row no longer
+#: forces a rebuild (``multiphase_mps.config.submerged_rule_for``; 0.66 times 0.84, each ratio
+#: measured within one run). Grains keep 0.2: their cargo dump stops
 #: on detection from C = 0.3 on (README, Speed)
 LIQUID_COURANT = 0.4
 

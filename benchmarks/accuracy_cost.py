@@ -35,8 +35,8 @@ over log(l0) for the coarser levels (errors against experiments plateau at the m
 and cannot show an order). With ``--realizations K`` (no ``--vary``) each level runs K times on
 jittered lattices and is judged by its mean error, and the dam break's self-convergence compares
 mean fronts (:func:`mean_of_levels`; ``OUT/accuracy_cost_xK.json``, ``.png``): one run's order
-moves from 1.5 to 3.1 between runs that differ by round-off. Prints a table, writes ``OUT/accuracy_cost.json`` and
-``OUT/accuracy_cost.png`` (error against wall time, log-log).
+moves from 1.5 to 3.1 between runs that differ by round-off. Prints a table, writes
+``OUT/accuracy_cost.json`` and ``OUT/accuracy_cost.png`` (error against wall time, log-log).
 """
 from __future__ import annotations
 

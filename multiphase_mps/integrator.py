@@ -218,6 +218,9 @@ class Simulation:
                            rebuild_on_submerged=config.ppe_reuse_submerged == "rebuild")
         self.nl_old = NeighborList(self.lattice.re)
         self.nl_new = NeighborList(self.lattice.re)
+        #: set by the run loop for a step that ends on a frame: the dummies' rows are built too,
+        #: for their number density and neighbour count in the frame (:meth:`_step`)
+        self.boundary_rows_due = False
         self.timers = StageTimer()
         self.state = state if state is not None else self._initial_state()
         if self.state.dt == 0.0:
@@ -386,7 +389,14 @@ class Simulation:
             if rebuild:
                 st.permute(cell_sort_permutation(st.arrays["x"], self.lattice.re))
             a = st.arrays
-            self.nl_old.build(a["x"])
+            # no term reads a dummy's own row (a dummy counts only in its neighbours' number
+            # density), so both lists leave those rows empty; the dummies' own number density
+            # and neighbour count, written in the frames, are computed in the steps that end on a
+            # frame (boundary_rows_due) and kept from the last such step in between
+            dummy = a["kind"] == ops.DUMMY
+            full_rows = self.boundary_rows_due or not dummy.any()
+            kept_n = a["n"][dummy]
+            self.nl_old.build(a["x"], empty=dummy)
         mat_rows, by_material = self._rows()
         x, v = a["x"], a["v"]
         x_n = x.copy()
@@ -398,6 +408,7 @@ class Simulation:
         if self.plan.terms:
             with T("prepare"):
                 ops.number_density(self.nl_old.start, self.nl_old.w, a["n"])
+                a["n"][dummy] = kept_n  # their rows are empty in nl_old: keep the last values
                 for pt in self.plan.stage(Stage.PREPARE):
                     self._run_term(pt, ctx)
             with T("explicit"):
@@ -419,7 +430,7 @@ class Simulation:
             _predict(mat_rows, self.gravity, dt, acc, v, x)
         # --- 3. neighbours at x*, collisions, number density, free surface ---------------------
         with T("neighbours"):
-            self.nl_new.build(x)
+            self.nl_new.build(x, empty=None if full_rows else dummy)
         with T("collision"):
             v_pre = v.copy() if self.keep_acc_last else None
             nc, de = collide(x, v, a["inv_mass"], a["kind"], a["mat"], self.nl_new.start,
@@ -433,7 +444,11 @@ class Simulation:
                 ops.refresh_number_density(x, nl.start, nl.j, nl.w, nl.re2, a["n"])
             else:  # the list's weights are those of x* (the same sums, bit for bit)
                 ops.number_density(nl.start, nl.w, a["n"])
-            a["neighbor_count"][:] = nl.count
+            if full_rows:
+                a["neighbor_count"][:] = nl.count
+            else:
+                a["n"][dummy] = kept_n
+                np.copyto(a["neighbor_count"], nl.count, where=~dummy)
             if self.multi_density:
                 _wall_density(a["kind"], a["mat"], a["rho"].copy(), nl.start, nl.j, a["rho"])
             ops.free_surface(a["n"], nl.count, a["kind"], self.cfg.beta(self.dim) * self.lattice.n0,

@@ -85,7 +85,7 @@ def _insert_sorted(row_j, row_w, base, m, j, w):
 
 @njit(cache=True, parallel=True)
 def _gather_pairs_2d(xs, x, origin, inv_h, ncell, reach, order, cell_start, re2, kmax, row_j,
-                     row_w, count):
+                     row_w, count, empty):
     """One pass over the cells within ``reach`` cells of each particle's (cells of side
     ``re / reach``): its neighbours within ``re``, sorted by index, into its own slot
     ``[i kmax, (i+1) kmax)`` of the scratch rows, and their number into ``count[i]`` (counted past
@@ -103,6 +103,9 @@ def _gather_pairs_2d(xs, x, origin, inv_h, ncell, reach, order, cell_start, re2,
     n = x.shape[0]
     nx, ny = ncell[0], ncell[1]
     for i in prange(n):
+        if empty[i]:
+            count[i] = 0
+            continue
         xi = x[i, 0]
         yi = x[i, 1]
         ix = _clamp_cell(xi, origin[0], inv_h, nx)
@@ -128,11 +131,14 @@ def _gather_pairs_2d(xs, x, origin, inv_h, ncell, reach, order, cell_start, re2,
 
 @njit(cache=True, parallel=True)
 def _gather_pairs_3d(xs, x, origin, inv_h, ncell, reach, order, cell_start, re2, kmax, row_j,
-                     row_w, count):
+                     row_w, count, empty):
     """:func:`_gather_pairs_2d` in 3D: ``(2 reach + 1)^2`` runs of consecutive cells per particle."""
     n = x.shape[0]
     nx, ny, nz = ncell[0], ncell[1], ncell[2]
     for i in prange(n):
+        if empty[i]:
+            count[i] = 0
+            continue
         xi = x[i, 0]
         yi = x[i, 1]
         zi = x[i, 2]
@@ -245,13 +251,25 @@ class NeighborList:
         self._row_j = np.empty(0, dtype=np.uint32)
         self._row_w = np.empty(0, dtype=np.float64)
         self._xs = np.empty((0, 0))  # the positions in cell order (see _gather_pairs_2d)
+        self._no_empty = np.zeros(0, dtype=np.bool_)
 
     @property
     def n_pairs(self) -> int:
         return int(self.start[-1])
 
-    def build(self, x: np.ndarray) -> None:
+    def build(self, x: np.ndarray, empty: np.ndarray | None = None) -> None:
+        """Rebuild the list for the positions ``x`` (N, d).
+
+        ``empty`` (N,) bool, optional: particles whose own rows are left empty (count 0) while
+        they still appear in the rows of the others. The engine passes its dummy particles, whose
+        rows no term reads (they count only in the number density of their neighbours): in 3D
+        they are over half of all particles (:meth:`multiphase_mps.integrator.Simulation._step`).
+        """
         n, dim = x.shape
+        if empty is None:
+            if self._no_empty.shape[0] != n:
+                self._no_empty = np.zeros(n, dtype=np.bool_)
+            empty = self._no_empty
         h = _search_cell_side(self.re)
         lo, ncell = _grid(x, h)
         inv_h = 1.0 / h
@@ -271,7 +289,7 @@ class NeighborList:
                 self._row_j = np.empty(n * self.row_width, dtype=np.uint32)
                 self._row_w = np.empty(n * self.row_width, dtype=np.float64)
             gather(self._xs, x, lo, inv_h, ncell, CELL_REACH, order, cell_start, self.re2,
-                   self.row_width, self._row_j, self._row_w, self.count)
+                   self.row_width, self._row_j, self._row_w, self.count, empty)
             widest = int(self.count.max()) if n else 0
             if widest <= self.row_width:
                 break

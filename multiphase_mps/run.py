@@ -312,6 +312,11 @@ def _execute(mod, scenario, params, sim, out, writer, base, prog: Progress, fres
                 raise KeyboardInterrupt
             sim.state.dt = landing_step(sim.state.time, sim.state.dt,
                                         min(end_time, sim.state.next_frame * frame_dt))
+            # a step that ends on a frame (or the end) builds the dummies' rows too, for their
+            # number density in the frame; the test is due_frame's on the time it will reach
+            t_after = sim.state.time + sim.state.dt
+            sim.boundary_rows_due = t_after >= sim.state.next_frame * frame_dt - 1e-9 * frame_dt \
+                or t_after >= end_time - 1e-12
             sim.step()
             with sim.timers("probes"):
                 sample()

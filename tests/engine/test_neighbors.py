@@ -47,3 +47,24 @@ def test_in_search_cell_order_the_rows_match_brute_force_after_the_particles_mov
         assert np.array_equal(nl.j[nl.start[i]:nl.start[i + 1]], ref[i])
         d2 = ((x[ref[i]] - x[i]) ** 2).sum(-1)
         assert np.allclose(nl.w[nl.start[i]:nl.start[i + 1]], (1 - d2 / 2.1 ** 2) ** 3, rtol=0, atol=1e-14)
+
+
+def test_empty_rows_are_left_empty_and_still_found_by_the_others(dim):
+    """``build(x, empty=mask)``: the masked particles' own rows are empty, every other row is the
+    full one, the masked particles included as neighbours (the engine's dummies)."""
+    rng = np.random.default_rng(6)
+    x = rng.uniform(0, 8, size=(500, dim))
+    empty = rng.uniform(size=500) < 0.4
+    full, part = NeighborList(2.1), NeighborList(2.1)
+    full.build(x)
+    part.build(x, empty=empty)
+    assert np.all(part.count[empty] == 0)
+    assert np.all(part.start[1:][empty] == part.start[:-1][empty])
+    for i in np.flatnonzero(~empty):
+        row = slice(part.start[i], part.start[i + 1])
+        ref = slice(full.start[i], full.start[i + 1])
+        assert np.array_equal(part.j[row], full.j[ref])
+        assert np.array_equal(part.w[row], full.w[ref])
+    assert np.isin(np.flatnonzero(empty), part.j[:part.n_pairs]).any()
+    part.build(x)  # without the mask again: every row
+    assert np.array_equal(part.count, full.count)

@@ -42,7 +42,7 @@ def record(summary: dict, source: str, note: str = "", live: bool = False) -> di
             "scenario": summary["scenario"], "status": summary["status"],
             "overrides": summary.get("command_line", []),
             "l0": params["l0"]["value"], "courant": params["courant"]["value"],
-            "ppe_rtol": params["ppe_rtol"]["value"], "particles": summary["particles"],
+            "ppe_rtol": summary["solver"]["ppe_rtol"], "particles": summary["particles"],
             "steps": summary["steps"], "simulated_time": summary["simulated_time"],
             "wall_time_s": summary["wall_time"], "compile_time_s": summary["compile_time"],
             "particle_steps_per_s": perf["particle_steps_per_s"],

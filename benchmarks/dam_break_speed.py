@@ -47,7 +47,7 @@ def measure(cells: int, steps: int, sets: dict[str, str]) -> dict:
             "water_particles": int((sim.state.arrays["kind"] == 0).sum()), "steps": steps,
             "simulated_time": sim.state.time, "wall_time_s": wall, "compile_and_first_step_s": compile_s,
             "particle_steps_per_s": n * steps / wall, "ms_per_step": 1e3 * wall / steps,
-            "courant": params.courant, "ppe_rtol": params.ppe_rtol, "settings": sets,
+            "courant": params.courant, "ppe_rtol": sim.cfg.ppe_rtol, "settings": sets,
             "ppe_iterations_mean": sim.ppe_iterations / steps,
             "ppe_hierarchies": sim.hierarchy.builds if sim.hierarchy is not None else steps,
             "numba_threads": numba.get_num_threads(), "threading_layer": numba.threading_layer(),

@@ -18,9 +18,12 @@ near the floor among particles with at least half the interior neighbour count).
 Per run: wall time (compilation excluded), particles, steps and the RMS of Z = x_front / a
 against the Koshizuka & Oka (1996) MPS curve over T <= 2.8 (``shared/reference``). The two
 curves of error against wall time are then interpolated (log-log) and compared at the errors
-both reach: our time over PySPH's. Each point of our curve is the mean of realizations that
-differ only by the PPE tolerance (``--our-rtols``, three by default): one run's front error moves
-by 9 to 15 % with round-off alone. PySPH's explicit runs are one realization each. Prints a
+both reach: our time over PySPH's. Each point of our curve is the mean of realizations on
+lattices jittered by ``--our-jitter`` l0 (0.01, seeds ``--our-seeds``, three by default), each at
+the scene's default PPE tolerance: one run's front error moves by 9 to 15 % with round-off alone.
+(Until session 23 the realizations differed by the tolerance, 1e-8, 1e-9 and 1e-10, which was
+then the default's; the default for liquids is now 1e-5, ``multiphase_mps.config.rtol_for``.)
+PySPH's explicit runs are one realization each. Prints a
 table, writes ``OUT/pysph_peer.json`` and ``OUT/pysph_peer.png``.
 
 PySPH is an optional comparison, never a dependency (``pip install pysph`` builds it in a few
@@ -94,17 +97,19 @@ def run_pysph(python: str, dx: float, threads: int, work: Path, timeout: float,
             "wall_time_s": d["wall_time_s"], "error": err, "T": T, "Z": Z}
 
 
-def run_ours(cells: int, threads: int, work: Path, timeout: float, rtol: str | None = None) -> dict:
-    """Our dam break at ``cells`` particles across the column (``rtol``: the PPE tolerance, a
-    realization that differs from the default one by solver round-off)."""
+def run_ours(cells: int, threads: int, work: Path, timeout: float, seed: int | None = None,
+             jitter: float = 0.01) -> dict:
+    """Our dam break at ``cells`` particles across the column (``seed``: a realization, the
+    lattice jittered by ``jitter`` l0 with that seed; None: the unjittered lattice)."""
     l0 = OUR_WIDTH / cells
-    out = work / f"ours_{cells}_{rtol or 'default'}"
+    out = work / f"ours_{cells}_{'lattice' if seed is None else f's{seed}'}"
     t_end = T_END / math.sqrt(2.0 * G / OUR_WIDTH)
     args = [sys.executable, "-m", "multiphase_mps.cli", "run", "dam_break", "--out", str(out),
             "--overwrite", "--quiet", "--set", f"l0={l0:.8g}", "--set", f"end_time={t_end:.6g}",
-            "--set", "frame_dt=0.05"] + (["--set", f"ppe_rtol={rtol}"] if rtol else [])
+            "--set", "frame_dt=0.05"] + \
+        ([] if seed is None else ["--set", f"seed={seed}", "--set", f"jitter={jitter:g}"])
     env = {**os.environ, "NUMBA_NUM_THREADS": str(threads)}
-    row = {"code": "multiphase-mps", "cells": cells, "resolution": f"{cells} across"}
+    row = {"code": "multiphase-mps", "cells": cells, "resolution": f"{cells} across", "seed": seed}
     try:
         r = subprocess.run(args, capture_output=True, text=True, timeout=timeout, env=env)
     except subprocess.TimeoutExpired:
@@ -129,8 +134,8 @@ def mean_of_realizations(runs: list[dict]) -> dict:
     if not done:
         return {**runs[0], "realizations": 0}
     errors = [r["error"] for r in done]
-    return {**{k: v for k, v in done[0].items() if k not in ("T", "Z", "ppe_rtol")},
-            "realizations": len(done), "ppe_rtols": [r["ppe_rtol"] for r in done],
+    return {**{k: v for k, v in done[0].items() if k not in ("T", "Z", "seed")},
+            "realizations": len(done), "seeds": [r["seed"] for r in done],
             "error": float(sum(errors) / len(errors)), "error_min": min(errors),
             "error_max": max(errors),
             "wall_time_s": float(sum(r["wall_time_s"] for r in done) / len(done)),
@@ -180,9 +185,12 @@ def main(argv=None) -> int:
                     help="the Python that has PySPH (default: this one)")
     ap.add_argument("--pysph-dx", default="0.03,0.02,0.015", help="PySPH particle spacings [m]")
     ap.add_argument("--ours", default="15,20,30,46,70", help="our particles across the column")
-    ap.add_argument("--our-rtols", default="1e-8,1e-9,1e-10",
-                    help="PPE tolerances of our realizations at each resolution (their mean is "
-                         "the point on our curve; see mean_of_realizations)")
+    ap.add_argument("--our-seeds", default="1,2,3",
+                    help="seeds of our realizations at each resolution, lattices jittered by "
+                         "--our-jitter (their mean is the point on our curve; see "
+                         "mean_of_realizations)")
+    ap.add_argument("--our-jitter", type=float, default=0.01,
+                    help="lattice jitter of our realizations [l0]")
     ap.add_argument("--pysph-args", default="--delta-sph",
                     help="options of PySPH's dam break for every PySPH run (default: its WCSPH "
                          "with delta-SPH, stable at the finer spacings where plain WCSPH is not)")
@@ -207,8 +215,8 @@ def main(argv=None) -> int:
             print_row(rows[-1])
         realizations = []
         for cells in (int(v) for v in args.ours.split(",")):
-            runs = [run_ours(cells, args.threads, work, args.timeout, rtol)
-                    for rtol in args.our_rtols.split(",")]
+            runs = [run_ours(cells, args.threads, work, args.timeout, int(seed), args.our_jitter)
+                    for seed in args.our_seeds.split(",")]
             for r in runs:
                 print_row(r)
             realizations += runs

@@ -62,7 +62,7 @@ def measure(target: int, dim: int, steps: int) -> dict:
     return {"dim": dim, "target": target, "particles": n, "l0": sim.l0, "steps": steps,
             "ms_per_step": 1e3 * wall / steps, "particle_steps_per_s": n * steps / wall,
             "compile_and_first_step_s": compile_s, "courant": params.courant,
-            "ppe_rtol": params.ppe_rtol, "ppe_iterations_mean": sim.ppe_iterations / steps,
+            "ppe_rtol": sim.cfg.ppe_rtol, "ppe_iterations_mean": sim.ppe_iterations / steps,
             "stages_ms_per_step": stages}
 
 

@@ -42,7 +42,8 @@ class SolverConfig:
         smoother and the Gauss–Seidel blocks of the compiled cycle
         (:mod:`~multiphase_mps.multigrid`).
     ppe_rtol, ppe_gamma, compressibility
-        See :class:`~multiphase_mps.ppe.PressureSolver`; ``ppe_gamma`` None picks
+        See :class:`~multiphase_mps.ppe.PressureSolver`; ``ppe_rtol`` None picks it from the
+        scene's materials (:func:`rtol_for`); ``ppe_gamma`` None picks
         :data:`GAMMA_DEFAULT`, or :data:`GAMMA_AFTER_CORRECTION` in a scene with a term that
         changes velocities after the pressure correction
         (:meth:`~multiphase_mps.integrator.Simulation.density_gamma`).
@@ -87,7 +88,7 @@ class SolverConfig:
     dt: float | None = None
     unsafe_dt: bool = False
     re_factor: float = 2.1
-    ppe_rtol: float = 1e-8
+    ppe_rtol: float | None = None
     ppe_gamma: float | None = None
     ppe_reuse: int = 20
     ppe_reuse_submerged: str = "auto"
@@ -131,6 +132,36 @@ def submerged_rule_for(materials) -> str:
     18.1 against 11.6 iterations), and the grains' outcome turns on round-off (README, Grains),
     so scenes with grains keep the former rule."""
     return "rebuild" if any(m.kind == "granular" for m in materials) else "keep"
+
+
+#: the PPE's relative tolerance in a scene without grains (:func:`rtol_for`)
+LIQUID_PPE_RTOL = 1e-5
+#: the PPE's relative tolerance in a scene with grains (:func:`rtol_for`)
+GRANULAR_PPE_RTOL = 1e-8
+
+
+def rtol_for(materials) -> float:
+    """The PPE's relative tolerance ``||b - A p|| / ||b||`` in a scene of these materials
+    (``ppe_rtol`` None): :data:`LIQUID_PPE_RTOL` without grains, :data:`GRANULAR_PPE_RTOL` with.
+
+    Chosen from the accuracy benchmark's realizations (session 23, ``benchmarks/accuracy_cost.py
+    --cases hydrostatic,dam_break --vary ppe_rtol=... --level 3 --realizations 8``: lattices
+    jittered by 0.01 l0, the mean error of 8 runs per value against that of 1e-8). Every
+    tolerance tried up to 1e-3 keeps both errors within 5 % of 1e-8's, inside the
+    benchmark's 10 %: the column's RMS pressure error 2.57 +- 0.21 % at 1e-8 to 1e-6, 2.58 at
+    1e-5, 2.60 at 1e-4, 2.64 at 1e-3; the dam break's front error against Koshizuka & Oka
+    0.0558 +- 0.0020 at 1e-8, 0.0563 at 1e-6 and 1e-5, 0.0584 at 1e-4, 0.0571 at 1e-3. What
+    the errors average out was measured too (the column 4 s, the dam break 1 s with three
+    seeds, each at 1e-8, 1e-5, 1e-4, 1e-3): the column's pressure noise (the largest per-frame
+    standard deviation of (p - rho g (h - z)) / rho g h) 0.065 % at every one, and the dam
+    break's interior volume drift -0.85 % to -0.87 % at every one, no audit failure. The
+    default takes 1e-5, two decades inside the loosest tried, where the resting column still
+    makes two CG iterations per step (1.2 at 1e-4, 0.7 at 1e-3: most steps then keep the warm
+    start); against 1e-8 the dam break makes 10.9 instead of 15.9 iterations per step.
+
+    Scenes with grains keep 1e-8: the tolerance was not measured there, and their outcome
+    turns on round-off (README, Grains), as for :func:`submerged_rule_for`."""
+    return GRANULAR_PPE_RTOL if any(m.kind == "granular" for m in materials) else LIQUID_PPE_RTOL
 
 
 def wall_rows_for(materials) -> str:

@@ -25,7 +25,8 @@ from . import operators as ops
 from .buoyancy import buoyancy_correction
 from .collision import collide
 from .config import (GAMMA_AFTER_CORRECTION, GAMMA_DEFAULT, SolverConfig, check_density_ratio,
-                     check_fixed_dt, submerged_rule_for, viscous_dt_limit, wall_rows_for)
+                     check_fixed_dt, rtol_for, submerged_rule_for, viscous_dt_limit,
+                     wall_rows_for)
 from .errors import InputError, SimulationUnstable
 from .kernel import lattice_constants
 from .neighbors import NeighborList, cell_sort_permutation
@@ -173,6 +174,8 @@ class Simulation:
                                          + [False])
         if config.ppe_walls == "auto":
             config = self.cfg = replace(config, ppe_walls=wall_rows_for(self.active_materials))
+        if config.ppe_rtol is None:
+            config = self.cfg = replace(config, ppe_rtol=rtol_for(self.active_materials))
         if config.ppe_reuse_submerged == "auto":
             config = self.cfg = replace(
                 config, ppe_reuse_submerged=submerged_rule_for(self.active_materials))

@@ -162,8 +162,10 @@ class RunParams:
                       lo=0.0, lo_open=True, hi=1.0, optional=True, type=float)
     courant: float = param(0.2, "", "Courant number C of the adaptive step dt = C l0 / U",
                            lo=0.0, lo_open=True, hi=1.0)
-    ppe_rtol: float = param(1e-8, "", "relative residual at which the PPE solve stops",
-                            lo=1e-14, hi=1e-2)
+    ppe_rtol: float = param(None, "", "relative residual at which the PPE solve stops (none: "
+                            "1e-5 in a scene without grains, 1e-8 with grains; see "
+                            "multiphase_mps.config.rtol_for)", lo=1e-14, hi=1e-2, optional=True,
+                            type=float)
     ppe_gamma: float = param(None, "",
                              "weight of the density-deviation source in the mixed PPE source (none: "
                              "0.05, or 0.02 in a scene with grains, whose friction changes velocities "

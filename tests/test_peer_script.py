@@ -39,11 +39,11 @@ def test_time_at_equal_error_interpolates_the_curve_log_log():
 def test_our_point_is_the_mean_of_its_realizations():
     peer = load_script("pysph_peer")
     runs = [{"code": "multiphase-mps", "cells": 46, "resolution": "46 across", "status": "completed",
-             "error": e, "wall_time_s": t, "ppe_rtol": r, "T": [0.0], "Z": [1.0]}
-            for e, t, r in ((0.053, 16.0, 1e-8), (0.058, 15.0, 1e-9), (0.050, 17.0, 1e-10))]
+             "error": e, "wall_time_s": t, "ppe_rtol": 1e-5, "seed": k, "T": [0.0], "Z": [1.0]}
+            for e, t, k in ((0.053, 16.0, 1), (0.058, 15.0, 2), (0.050, 17.0, 3))]
     runs.append({"code": "multiphase-mps", "cells": 46, "resolution": "46 across",
                  "status": "failed"})  # a failed realization does not count
     p = peer.mean_of_realizations(runs)
-    assert p["realizations"] == 3 and p["ppe_rtols"] == [1e-8, 1e-9, 1e-10]
+    assert p["realizations"] == 3 and p["seeds"] == [1, 2, 3] and p["ppe_rtol"] == 1e-5
     assert p["error"] == pytest.approx(0.161 / 3) and p["wall_time_s"] == pytest.approx(16.0)
     assert (p["error_min"], p["error_max"]) == (0.050, 0.058)

@@ -93,10 +93,13 @@ def test_a_one_level_hierarchy_is_the_coarse_solve():
 
 def test_a_run_follows_the_reference_path():
     """A dam break with the compiled solve and with scipy's CG and pyamg's cycle: both stop at
-    rtol 1e-8 from the same iterates, so the trajectories agree to far below a spacing."""
+    rtol 1e-8 from the same iterates, so the trajectories agree to far below a spacing. (At a
+    liquid's default 1e-5 a residual that lands within round-off of the tolerance can stop one
+    path an iteration before the other: 219 against 218 iterations over these 40 steps.)"""
     runs = {}
     for method in ("amg-cg", "amg-cg-scipy"):
-        sim = prepare("dam_break", {"l0": str(0.15 / 30), "end_time": "1", "ppe_method": method})[2]
+        sim = prepare("dam_break", {"l0": str(0.15 / 30), "end_time": "1", "ppe_method": method,
+                                    "ppe_rtol": "1e-8"})[2]
         for _ in range(40):
             sim.step()
         runs[method] = sim

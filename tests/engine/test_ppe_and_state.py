@@ -13,7 +13,7 @@ def small(**sets):
 
 
 def test_amg_cg_matches_direct_solve():
-    sim = small()
+    sim = small(ppe_rtol="1e-8")  # the solver's agreement at a tight tolerance (a liquid's default is 1e-5)
     for _ in range(3):
         sim.step()
     a = sim.state.arrays
@@ -65,3 +65,22 @@ def test_grains_get_their_own_density_weight():
     grains = prepare("cargo_dump", {"l0": "0.015"})[2]
     assert grains.gamma_base == 0.02
     assert prepare("cargo_dump", {"l0": "0.015", "ppe_gamma": "0.05"})[2].gamma_base == 0.05
+
+
+def test_ppe_tolerance_is_picked_from_the_scene_unless_given():
+    """``ppe_rtol`` None: 1e-5 without grains, 1e-8 with grains (config.rtol_for); a given value
+    is kept. The resolved value is what the solver uses and what the summary records."""
+    from multiphase_mps.config import GRANULAR_PPE_RTOL, LIQUID_PPE_RTOL
+
+    water = prepare("dam_break", {"l0": "0.01"})[2]
+    grains = prepare("dam_break", {"l0": "0.01", "material": "grains_mu02"})[2]
+    sand_in_water = prepare("sediment_into_water", {"l0": "0.01"})[2]
+    given = prepare("dam_break", {"l0": "0.01", "ppe_rtol": "1e-9"})[2]
+    assert (LIQUID_PPE_RTOL, GRANULAR_PPE_RTOL) == (1e-5, 1e-8)
+    assert water.cfg.ppe_rtol == water.ppe.rtol == LIQUID_PPE_RTOL
+    assert grains.cfg.ppe_rtol == grains.ppe.rtol == GRANULAR_PPE_RTOL
+    assert sand_in_water.cfg.ppe_rtol == GRANULAR_PPE_RTOL
+    assert given.cfg.ppe_rtol == given.ppe.rtol == 1e-9
+    for _ in range(3):  # every solve meets the tolerance it was given
+        water.step()
+        assert water.ppe.last.converged and water.ppe.last.residual <= 10 * LIQUID_PPE_RTOL

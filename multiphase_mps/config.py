@@ -81,6 +81,10 @@ class SolverConfig:
         without gravity it does not run (measured: with a cap
         of 3 U^2/l0 dt from the capillary velocity U, the square drop rounds to a mean outline
         spread of 0.079 R instead of 0.042 to 0.056 R without it).
+    step_retries : int
+        How often a step that fails the Courant check (``courant_bound``) is taken again from
+        its start with half the step, before the run stops on it; adaptive steps only, a fixed
+        ``dt`` stops at once (:meth:`~multiphase_mps.integrator.Simulation.step`).
     """
 
     courant: float = 0.2
@@ -109,6 +113,7 @@ class SolverConfig:
     ds_distance: float = 1.0
     ds_coefficient: float = 0.3
     ds_velocity_cap: float = 3.0
+    step_retries: int = 3
 
     def beta(self, dim: int) -> float:
         return self.surface_beta if self.surface_beta is not None else (0.97 if dim == 2 else 0.98)

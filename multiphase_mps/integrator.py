@@ -229,6 +229,8 @@ class Simulation:
         if self.state.dt == 0.0:
             self.state.dt = self._next_dt(0.0)
         self.collisions = 0
+        #: steps taken again with half the step after failing the Courant check (:meth:`step`)
+        self.step_retries = 0
         self.ppe_iterations = 0
         self.ppe_max_iterations = 0
 
@@ -370,13 +372,30 @@ class Simulation:
     # ------------------------------------------------------------------ the step
 
     def step(self) -> None:
-        """Advance by one time step ``state.dt`` (see the module docstring)."""
+        """Advance by one time step ``state.dt`` (see the module docstring).
+
+        A step that fails detection leaves the state as it was (the last good state). With an
+        adaptive step, one that fails only the Courant check (a particle would move more than
+        ``courant_bound`` l0: a splash that speeds up within the step, which the step length,
+        set from the speeds at its start, could not foresee) is taken again from its start
+        with half the length, up to ``step_retries`` times, before the run stops on it: the
+        step rejection of adaptive time stepping (e.g. Hairer, Norsett & Wanner, *Solving
+        Ordinary Differential Equations I*, II.4). A fixed ``dt`` is the user's, and stops at
+        once. Deterministic, so a resumed run makes the same retries."""
         backup = self.state.copy()
-        try:
-            self._step()
-        except SimulationUnstable:
-            self.state = backup
-            raise
+        dt0 = self.state.dt
+        for attempt in range(self.cfg.step_retries + 1):
+            try:
+                self._step()
+                return
+            except SimulationUnstable as exc:
+                self.state = backup
+                if exc.check != "courant" or self.cfg.dt is not None \
+                        or attempt == self.cfg.step_retries:
+                    raise
+                backup = self.state.copy()  # the next attempt works on self.state in place
+                self.state.dt = dt0 * 0.5 ** (attempt + 1)
+                self.step_retries += 1
 
     def _step(self) -> None:
         T = self.timers
@@ -652,6 +671,7 @@ class Simulation:
             pt.calls, pt.seconds, pt.work = 0, 0.0, 0.0
         self.timers.reset()
         self.collisions = 0
+        self.step_retries = 0
         self.ppe_iterations = 0
         self.ppe_max_iterations = 0
         if self.hierarchy is not None:

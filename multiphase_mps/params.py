@@ -202,6 +202,9 @@ class RunParams:
     ds_distance: float = param(1.0, "l0", "pair stabilisation below this distance (0: off; it keeps "
                                "liquid particles apart, see operators.dynamic_stabilization)",
                                lo=0.0, hi=1.0)
+    step_retries: int = param(3, "", "times a step in which a particle would move more than one "
+                              "spacing (the Courant check) is taken again with half the step before "
+                              "the run stops; adaptive steps only (0: stop at once)", lo=0, hi=10)
 
     def __post_init__(self):
         check_dataclass(self)

@@ -57,7 +57,8 @@ def solver_config(params, unsafe_dt: bool = False) -> SolverConfig:
                         ppe_smoother=params.ppe_smoother,
                         ppe_smoother_blocks=params.ppe_smoother_blocks,
                         ds_distance=params.ds_distance,
-                        buoyancy_correction=params.buoyancy_correction)
+                        buoyancy_correction=params.buoyancy_correction,
+                        step_retries=params.step_retries)
 
 
 def prepare(scenario: str, overrides: dict[str, str] | None = None, unsafe_dt: bool = False,
@@ -392,6 +393,7 @@ def summary(res: RunResult, base: dict) -> dict:
             "ppe_iterations_max": sim.ppe_max_iterations,
             "ppe_hierarchies": sim.hierarchy.builds if sim.hierarchy is not None else steps,
             "collisions": sim.collisions,
+            "step_retries": sim.step_retries,
             "neighbour_list_regrowths": sim.nl_old.regrowths + sim.nl_new.regrowths}
     return {**base, "status": res.status, "exit_code": res.exit_code, "diagnostic": res.diagnostic,
             "particles": particle_counts(sim), "steps": steps, "simulated_time": sim.state.time,

@@ -1,6 +1,8 @@
 """Blow-up detection: each check stops the step it fails in, names the check, step, time,
 particles and limit, and leaves the state of the last good step (method: spoil one particle of a
 resting column, take one step)."""
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -43,7 +45,10 @@ def spoil_courant(sim, i):
     a = sim.state.arrays
     rows = np.flatnonzero(a["kind"] == MATERIAL)
     top = rows[np.argmax(a["x"][rows, -1])]  # free to fly: no neighbour above to slow it
-    sim.state.dt *= 3.0  # as a fixed dt past the limit would (--unsafe-dt)
+    # as a fixed dt past the limit would (--unsafe-dt); an adaptive step would be retried with
+    # half its length first (tests/engine/test_step_retry.py)
+    sim.state.dt *= 3.0
+    sim.cfg = replace(sim.cfg, dt=sim.state.dt)
     a["v"][top, -1] = 1.5 * sim.l0 / sim.state.dt  # 1.5 l0 in one step, below 5 U
 
 

@@ -204,7 +204,9 @@ def resume(run_dir: Path, end_time: str | None = None, progress: bool = True,
         overrides["end_time"] = end_time
     mod, params, sim = prepare(scenario, overrides, unsafe_dt)
     prog = load_checkpoint(run_dir / CHECKPOINT, sim)
-    if sim.state.time >= params.end_time - 1e-12:
+    # a run killed after its last checkpoint but before its summary (status still "running")
+    # has reached its end: the resume takes no step and writes what the run left unwritten
+    if sim.state.time >= params.end_time - 1e-12 and old.get("status") != "running":
         raise InputError("--resume", f"{run_dir} already reached t = {sim.state.time:g} s; allowed: "
                                      f"an end_time past it (--set end_time=VALUE)")
     # ---------------------------------------------------------------- nothing written before here

@@ -171,3 +171,20 @@ def test_steps_land_on_frames_in_equal_steps():
     assert steps == 34 and abs(t - 0.1) < 1e-12
     assert landing_step(0.0, 0.05, 0.1) == 0.05  # lands already
     assert landing_step(0.0999999, 0.05, 0.1) == pytest.approx(1e-7)  # only a sliver left
+
+
+def test_a_run_killed_after_its_last_checkpoint_is_finished_by_the_resume(tmp_path, uninterrupted):
+    """Killed after the checkpoint at its end time but before its summary (which still says
+    "running"), a run resumes with no step left: the resume writes the summary, and frames and
+    summary are those of the uninterrupted run. (The random kill above lands there when the run
+    is fast enough to finish within the kill's window.)"""
+    copy = tmp_path / "killed_at_the_end"
+    subprocess.run(["cp", "-r", str(uninterrupted), str(copy)], check=True)
+    s = json.loads((copy / "summary.json").read_text())
+    for key in ("status", "exit_code", "diagnostic", "steps", "metrics", "performance"):
+        s.pop(key, None)
+    (copy / "summary.json").write_text(json.dumps({**s, "status": "running"}))
+    r = run_mps(["run", "--resume", str(copy), "--quiet"])
+    assert r.returncode == 0, r.stderr
+    same_frames(uninterrupted, copy)
+    same_summaries(uninterrupted, copy)

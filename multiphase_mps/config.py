@@ -119,6 +119,11 @@ class SolverConfig:
         return self.surface_beta if self.surface_beta is not None else (0.97 if dim == 2 else 0.98)
 
 
+def has_grains(materials) -> bool:
+    """Whether any of these materials is granular (the rules below split on it)."""
+    return any(m.kind == "granular" for m in materials)
+
+
 def submerged_rule_for(materials) -> str:
     """What a submerged surface row does to a reused multigrid hierarchy in a scene of these
     materials (``ppe_reuse_submerged="auto"``): ``"keep"`` without grains, ``"rebuild"`` with them.
@@ -136,7 +141,7 @@ def submerged_rule_for(materials) -> str:
     PPE took about as long either way (set-up 5.5 against 12.2 s, solve 14.0 against 8.8 s:
     18.1 against 11.6 iterations), and the grains' outcome turns on round-off (README, Grains),
     so scenes with grains keep the former rule."""
-    return "rebuild" if any(m.kind == "granular" for m in materials) else "keep"
+    return "rebuild" if has_grains(materials) else "keep"
 
 
 #: the PPE's relative tolerance in a scene without grains (:func:`rtol_for`)
@@ -166,7 +171,7 @@ def rtol_for(materials) -> float:
 
     Scenes with grains keep 1e-8: the tolerance was not measured there, and their outcome
     turns on round-off (README, Grains), as for :func:`submerged_rule_for`."""
-    return GRANULAR_PPE_RTOL if any(m.kind == "granular" for m in materials) else LIQUID_PPE_RTOL
+    return GRANULAR_PPE_RTOL if has_grains(materials) else LIQUID_PPE_RTOL
 
 
 def wall_rows_for(materials) -> str:

@@ -277,8 +277,10 @@ def _execute(mod, scenario, params, sim, out, writer, base, prog: Progress, fres
             sim.timers.add("output", time.perf_counter() - t0)
         sim.state.next_frame += 1
 
-    def due_frame() -> bool:
-        return sim.state.time >= sim.state.next_frame * frame_dt - 1e-9 * frame_dt
+    def due_frame(t: float | None = None) -> bool:
+        """Whether time ``t`` (default: now) reaches the next frame's time."""
+        t = sim.state.time if t is None else t
+        return t >= sim.state.next_frame * frame_dt - 1e-9 * frame_dt
 
     # Ctrl-C and SIGTERM ask the loop to stop between steps (never inside one, so that the final
     # checkpoint is a whole step); a second Ctrl-C interrupts at once
@@ -316,10 +318,9 @@ def _execute(mod, scenario, params, sim, out, writer, base, prog: Progress, fres
             sim.state.dt = landing_step(sim.state.time, sim.state.dt,
                                         min(end_time, sim.state.next_frame * frame_dt))
             # a step that ends on a frame (or the end) builds the dummies' rows too, for their
-            # number density in the frame; the test is due_frame's on the time it will reach
+            # number density in the frame
             t_after = sim.state.time + sim.state.dt
-            sim.boundary_rows_due = t_after >= sim.state.next_frame * frame_dt - 1e-9 * frame_dt \
-                or t_after >= end_time - 1e-12
+            sim.boundary_rows_due = due_frame(t_after) or t_after >= end_time - 1e-12
             sim.step()
             with sim.timers("probes"):
                 sample()

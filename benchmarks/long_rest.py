@@ -18,7 +18,7 @@ judges the written frames after the settling time:
   also changes when the packing reorders).
 
 Cases: the column as is, the column without the pair stabilisation (``ds_distance=0``, which
-the liquids' consistent gradient needs to come to rest; README "Known defects") and the cargo-dump pile
+the liquids' consistent gradient needs to come to rest; docs/validation.md) and the cargo-dump pile
 (mu 0.1, l0 = 1 cm: at mu 0.2 the coarse fill arches in the container, issue 3). Prints a table
 and writes ``OUT/long_rest.json``; ``--cases`` reruns some cases and keeps the others' figures.
 """

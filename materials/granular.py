@@ -68,7 +68,7 @@ sliding 2.5 deg above it at 0.37 m/s^2 against Coulomb's 0.44, and, launched at 
 Its friction follows the vertical column, so on a slope it holds ``mu / cos(alpha)`` of the
 normal stress: an infinite layer would yield at ``sin(alpha) = mu`` (23.6 deg at mu 0.4, atan:
 21.8). A finite one fails first from its free face, whose thrust is a liquid's (the PPE's
-pressure is isotropic): measured at mu 0.4, rest at 21.0 and 21.8 deg, sliding at 22.6 (README).
+pressure is isotropic): measured at mu 0.4, rest at 21.0 and 21.8 deg, sliding at 22.6 (README, Grains).
 
 **The overburden a pair carries.** Eq. 8 leaves out the grain itself, so on a lattice a grain
 with m rows above it has ``p_h = m rho g`` and a pair across the plane under R rows has
@@ -112,7 +112,7 @@ friction_blocks : int
     between blocks, [1, 64]; 1 (default): one sequential sweep in pair order. Any value is a
     Gauss-Seidel sweep in another pair order, the same on any thread count; where the sweeps end
     at their cap (a flowing dump) the order changes the realization: with 2, the default cargo
-    dump's seed 0 chokes its orifice where the pair order of 1 empties it (README, Speed).
+    dump's seed 0 chokes its orifice where the pair order of 1 empties it (docs/speed.md).
 grain_diameter : float
     Physical grain diameter d_g [m], [0, 0.1], for the drag in a liquid; 0 (default): no drag.
 collision_distance, restitution

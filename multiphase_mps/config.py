@@ -139,7 +139,7 @@ def submerged_rule_for(materials) -> str:
     0.84 and 0.86 of the time (78 against 189 and 120 against 303 set-ups, 13.8 against 11.3 and
     14.9 against 12.3 CG iterations per step). In the default cargo dump (0.8 s, one thread) the
     PPE took about as long either way (set-up 5.5 against 12.2 s, solve 14.0 against 8.8 s:
-    18.1 against 11.6 iterations), and the grains' outcome turns on round-off (README, Grains),
+    18.1 against 11.6 iterations), and the grains' outcome turns on round-off (docs/grains.md),
     so scenes with grains keep the former rule."""
     return "rebuild" if has_grains(materials) else "keep"
 
@@ -170,7 +170,7 @@ def rtol_for(materials) -> float:
     start); against 1e-8 the dam break makes 10.9 instead of 15.9 iterations per step.
 
     Scenes with grains keep 1e-8: the tolerance was not measured there, and their outcome
-    turns on round-off (README, Grains), as for :func:`submerged_rule_for`."""
+    turns on round-off (docs/grains.md), as for :func:`submerged_rule_for`."""
     return GRANULAR_PPE_RTOL if has_grains(materials) else LIQUID_PPE_RTOL
 
 
@@ -207,7 +207,7 @@ GAMMA_DEFAULT = 0.05
 #: friction). Their change is not divergence free, and only the density term takes the
 #: compression it leaves back out, but a stronger term's pressure noise loosens static friction
 #: and its push holds the dense stream of a cargo dump against the pile (the mu 0.1 low drop
-#: chokes from 0.02 on, README Granular). Measured (stability map, cargo dump of grains mu 0.2,
+#: chokes from 0.02 on, docs/grains.md). Measured (stability map, cargo dump of grains mu 0.2,
 #: l0 = 1 cm, lattice jittered by 0.05 l0, 1.5 s): interior n/n0 - 1 of +1.38 % with 0.01,
 #: +0.51 % with 0.02, +0.17 % with 0.03, +0.08 % with 0.05; but at 0.03 a coulomb mu 0.2 layer
 #: 2.5 deg below atan(mu) no longer rests (p99 speed 0.033 m/s): the stronger density term's

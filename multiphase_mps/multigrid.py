@@ -15,13 +15,13 @@ residual restricted by ``R``, the coarse correction prolonged by ``P``, a post-s
 coarsest level the pseudo-inverse of its dense matrix (pyamg's ``"pinv"``). The smoothing is one
 of :data:`SMOOTHERS`: by default one forward sweep before and one backward sweep after, half of
 pyamg's ``ruge_stuben_solver`` default (a forward-backward pair on each side); on the dam break
-that costs one more CG iteration per solve and less time (README, Speed). With ``blocks=1``
+that costs one more CG iteration per solve and less time (docs/speed.md). With ``blocks=1``
 the cycle is pyamg's with the same smoother to round-off (``tests/engine/test_multigrid.py``).
 
 Each level matrix is kept as its off-diagonal part and its diagonal (:func:`split_diagonal`),
 and the one forward sweep of the default cycle, which starts from zero, is fused with the
 residual after it (:func:`_presmooth_from_zero`): a V-cycle of the 2D dam break's PPE (21k
-unknowns) took 0.6 times as long as with pyamg's layout (session 21, README Speed).
+unknowns) took 0.6 times as long as with pyamg's layout (session 21, docs/speed.md).
 
 Threads. Gauss–Seidel is sequential; with ``blocks > 1`` each level's rows are split into that
 many contiguous blocks swept in parallel, each block reading the other blocks' values from
@@ -33,7 +33,7 @@ smoother converges because ``D - A_off`` (the diagonal less the couplings betwee
 diagonally dominant for the PPE matrix. The engine keeps the particles cell-sorted at every
 hierarchy build, so contiguous rows are contiguous in space and few couplings cross a block
 boundary. The block count is fixed (not the thread count), so the result does not depend on how
-many threads run it. Measured on 2 cores, eight blocks were slower than one (README, Speed): a
+many threads run it. Measured on 2 cores, eight blocks were slower than one (docs/speed.md): a
 parallel region costs more than half a sweep saves, so one block is the default. For the same
 reason only the fine levels' products and residuals run in parallel (``PARALLEL_ROWS``), and the
 dot products and vector updates of CG are sequential.

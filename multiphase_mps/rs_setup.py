@@ -38,7 +38,7 @@ and what replaces it:
   :func:`_transpose`) and the Galerkin product ``(R @ A) @ P`` (scipy's ``csr_matmat`` twice,
   whose order of summation decides the coarse values: :func:`_matmat` sums in that order).
 
-Measured by ``benchmarks/ppe_setup.py`` (README, Speed).
+Measured by ``benchmarks/ppe_setup.py`` (docs/speed.md).
 """
 from __future__ import annotations
 

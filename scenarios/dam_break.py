@@ -50,7 +50,7 @@ PILE_METRIC = "dune"  # grains: --plot draws the final dune with its fitted face
 #: time at C = 0.2 for half the steps, and about 0.55 once a submerged surface row no longer
 #: forces a rebuild (``multiphase_mps.config.submerged_rule_for``; 0.66 times 0.84, each ratio
 #: measured within one run). Grains keep 0.2: their cargo dump stops
-#: on detection from C = 0.3 on (README, Speed)
+#: on detection from C = 0.3 on (docs/speed.md)
 LIQUID_COURANT = 0.4
 
 

@@ -35,7 +35,7 @@ def test_the_coulomb_scaling_holds_mu_sigma_n_on_every_interior_plane(tilt):
     plane clear of the floor and the top holds mu sigma_n within 3 %, level and on a slope. On
     the slope the column is the vertical one, 1/cos(alpha) of the depth, against sigma_n's
     cos(alpha): 1/cos(5 deg) = 1.004 above the level value. (With Eq. 9 as written and the step
-    window the same planes held 0.75 to 1.30 at 5 deg, README Grains; with the tent column at
+    window the same planes held 0.75 to 1.30 at 5 deg, docs/grains.md; with the tent column at
     20 deg they hold 0.92 to 1.07, the column's top found by a chain that leaves the vertical.)"""
     r = load_script("friction_capacity").plane_ratios(tilt, "coulomb", mu=0.4, rows=10)
     assert (r["overburden"], r["column"]) == ("contact", "tent")

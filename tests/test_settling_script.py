@@ -45,7 +45,7 @@ def test_stage_support_attributes_each_velocity_change_to_its_stage():
     """A coarse suspension (l0 = 1 cm), 0.05 to 0.25 s: gravity comes out as exactly -g for grains
     and water alike (the wrappers sit where the step applies it), the buoyancy correction acts on
     the heavy grains only and downwards (the pair density pushes an immersed grain up too hard,
-    README "Buoyancy correction"), and the drag holds the settling grains up while its reaction
+    README, Multiphase), and the drag holds the settling grains up while its reaction
     pushes the water down. The integrator's functions are restored afterwards."""
     import multiphase_mps.integrator as integ
 

@@ -156,7 +156,7 @@ def test_a_launched_layer_decelerates_as_coulombs_law_says():
     only (``LAUNCH_FIT_FLOOR``); 25 % as for the accelerating layer. About 12 s. Measured when
     written (session 20): -1.27 m/s^2; -1.57 with Eq. 8's step window, whose 1.3 grains per row
     on the tilted lattice made the friction stage take -2.27 m/s^2 of the layer's momentum
-    against mu g cos(alpha) = 1.96 (README, Grains)."""
+    against mu g cos(alpha) = 1.96 (docs/grains.md)."""
     res = _run("inclined_plane", mu=0.2, scaling="coulomb", tilt_deg=5, initial_speed=0.5, l0=0.01,
                layer_depth=0.1, layer_length=1.2, floor_length=2.4, end_time=0.6, settle_time=0.02)
     m = res.metrics

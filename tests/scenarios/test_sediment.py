@@ -7,7 +7,7 @@ sand): settling 0.092 m/s at 5 mm against Richardson-Zaki's 0.099 at its c = 0.0
 without the buoyancy correction), and 0.067 m/s at 2.5 mm against 0.096 at c = 0.100 (-30 %).
 Session 7 (the liquids' consistent gradient): 0.097 m/s at 5 mm (-2.7 %); with the pair
 stabilisation between the water particles it would be -53 %, so these scenes keep it off.
-Session 17 (``benchmarks/settling.py``, README "Settling against Richardson-Zaki"): -2.0 % at
+Session 17 (``benchmarks/settling.py``, docs/multiphase.md, "Settling against Richardson-Zaki"): -2.0 % at
 5 mm, -28.7 % at 2.5 mm; the interior's grains +3.1 % and -22.7 %, and at 5 mm -14.2 % and
 +22.8 % with half and twice the time step, so most of the l0 dependence is the shorter step of
 the finer lattice.
@@ -44,7 +44,7 @@ def test_suspension_settles_at_the_richardson_zaki_speed():
                    "suspension's top settles 28.7 % below Richardson-Zaki (2.0 % at 5 mm); the "
                    "settling speed grows with the time step (at 5 mm the interior's grains -14, +3 "
                    "and +23 % at 0.25, 0.5 and 1.0 ms), and the finer lattice's Courant step is "
-                   "shorter; at 2.5 mm the top's front is also diffuse (README, benchmarks/settling.py)")
+                   "shorter; at 2.5 mm the top's front is also diffuse (docs/multiphase.md, benchmarks/settling.py)")
 def test_settling_speed_holds_at_a_finer_resolution():
     m = run(layout="suspension", l0=0.0025, end_time=2)
     assert abs(m["relative_error"]) <= 0.20

@@ -82,6 +82,35 @@ stands at 21.0 deg (15.9 deg as written in session 12; the paper's 22.3), but se
 choke the mouth (81 and 70 % left, a tower 0.06 to 0.07 m wide at half height). The paper
 scaling's default stays Eq. 8 as written; the coulomb scaling's is the contact.
 
+**The PPE's pressure as the normal load** (``overburden = "pressure"``, opt-in; not the paper's
+Eq. 8). Eq. 8 is the weight of the column above a grain, a geometric stand-in for the normal
+stress that the grain carries; the pressure of the step's PPE is that stress itself, zero in free
+fall and at a free surface, and in a resting column it equals the weight above the contact
+(``p / l0 = p_h + rho g / 2``, the ``contact`` value). With this setting each grain's load in
+Eq. 9 is ``max(p, 0) / l0`` [N/m^3]; Eqs. 7, 10 and 11 are unchanged. It is where the two differ
+that matters: over an orifice that opens, or at the free face of a collapsing column, the grains
+still have the whole column above them (Eq. 8 keeps loading their pairs, a cohesion that a
+Coulomb material does not have), while the stress that held them is gone. Measured in session 24
+(paper scaling, C = 0.2, one numba thread each):
+
+- the coarse cargo dump (l0 = 1 cm, 4 s), mu 0.1 / 0.2 / 0.3: 3.4 / 17 / 52 % of the fill left in
+  the container (as written: 80 % (the mouth chokes), 99 %, 100 % (the fill arches)), piles at
+  9.7 / 23.7 / 38.8 deg, at rest;
+- the default cargo dump (l0 = 0.2/42 m, 5 s, seed 1 jittered by 0.05 l0), mu 0.1 / 0.2 / 0.3:
+  2.0 / 2.9 / 6.0 % left, flanks at 0.2 / 16.5 / 24.2 deg: mu 0.1 spreads flat over the floor
+  (seed 0 too, 0.1 deg), mu 0.3 is still settling at 5 s;
+- the granular dam break (mu 0.2, l0 = 1 cm): the column collapses into a dune whose face stands
+  at 35 deg, its front at 0.37 m at 0.4 s (as written: a vertical face, the front at 0.157 m);
+- the lamination (l0 = 1 cm, 4 s): 60 % of the fill stays on the ledges, segregation index 0.29
+  against 0.22 for its passive-tracer control, 1.3 laminae per transect against 0.7.
+
+So the arches and the vertical face come from Eq. 8's load, not from static friction as such.
+The angles rise with mu, but each falls by 7 to 15 deg from l0 = 1 cm to the default l0, and at
+mu 0.1 nothing is left standing; in a resting layer the pressure is about 0.8 of the weight
+above the contact (the median over the settled dump's interior), since the Poisson wall rows of
+a granular scene lose flux up the side walls and static friction carries part of the weight.
+The paper's scaling keeps Eq. 8 as written by default.
+
 Parameters
 ----------
 density : float
@@ -98,8 +127,11 @@ scaling : str
 overburden : str or None
     ``above``: Eq. 9 averages the p_h of Eq. 8, the weight of the grains above each grain, as the
     paper writes it. ``contact``: each grain adds half of its own (buoyant) weight, so that the
-    pair carries the overburden at the contact between the two (see above). None (default): the
-    scaling's (``SCALING_DEFAULTS``: above for paper, contact for coulomb).
+    pair carries the overburden at the contact between the two (see above). ``pressure``: the
+    load is the step's PPE pressure, ``max(p, 0) / l0`` (see above; dry grains only: in a scene
+    with a fluid the shared pressure includes the liquid's, not the grains' effective stress, and
+    the setting is refused). None (default): the scaling's (``SCALING_DEFAULTS``: above for paper,
+    contact for coulomb).
 column : str or None
     The accumulated-weight column: ``step``, Eq. 8 as written (``|s| < r_f l0``), or ``tent``,
     weights ``1 - |s|/l0`` that count one grain per row in any arrangement
@@ -155,6 +187,9 @@ TENT_TOP_MARGIN = 0.5
 #: the grain-wall friction factor of a scene whose walls all leave ``WallBlock.friction`` unset
 NO_FACTORS = np.zeros(0)
 
+
+#: the pair loads of Eq. 9 a material may choose (``overburden``; module docstring)
+OVERBURDENS = ("above", "contact", "pressure")
 
 #: what ``overburden`` and ``column`` are where a material leaves them unset: the paper's Eqs. 8
 #: and 9 as written for ``paper``; for ``coulomb``, whose promise is ``mu sigma_n`` on every
@@ -270,9 +305,10 @@ class Granular(MaterialModel):
         Parameter("scaling", "paper", "", "paper: Eqs. 7-11 as written; coulomb: mu is the bulk "
                   "friction tan(phi)", type=str, choices=("paper", "coulomb")),
         Parameter("overburden", None, "", "pair value of Eq. 9: above (the grains above each "
-                  "grain, Eq. 8 as written) or contact (plus half of each grain's own weight); "
+                  "grain, Eq. 8 as written), contact (plus half of each grain's own weight) or "
+                  "pressure (the step's PPE pressure / l0, dry grains only; not the paper's); "
                   "none: the scaling's (paper: above, coulomb: contact)",
-                  type=str, choices=("above", "contact"), optional=True),
+                  type=str, choices=OVERBURDENS, optional=True),
         Parameter("column", None, "", "weights of the accumulated-weight column: step (Eq. 8 as "
                   "written, |s| < r_f l0) or tent (1 - |s|/l0, one grain per row in any "
                   "arrangement); none: the scaling's (paper: step, coulomb: tent)",
@@ -343,6 +379,19 @@ class Granular(MaterialModel):
         # and read by the drag (EXPLICIT, same step, same neighbour list and velocities)
         surroundings = {}
         contact = tuple(m.name for m in mats if m.overburden == "contact")
+        # the load of Eq. 9 from the PPE's pressure (overburden = "pressure"): a choice for the whole
+        # scene, grains and walls alike, and for dry grains only
+        by_pressure = [m.overburden == "pressure" for m in mats]
+        if any(by_pressure) and not all(by_pressure):
+            raise InputError(f"materials.{mats[by_pressure.index(True)].name}.overburden",
+                             "got 'pressure': all granular materials of a scene must then use it "
+                             "(the walls' load is the pressure too)")
+        if any(by_pressure) and fluids:
+            raise InputError(f"materials.{mats[0].name}.overburden",
+                             "got 'pressure': in a scene with a fluid the shared PPE pressure "
+                             "includes the liquid's, not the grains' effective stress; allowed "
+                             "here: above or contact")
+        by_pressure = all(by_pressure)
         column = self.column
         # half of each grain's own (buoyant) weight where its material counts the overburden at
         # the contact; written by the weight pass, read by the friction (CORRECT) of the same step
@@ -353,6 +402,17 @@ class Granular(MaterialModel):
             buf = own_half.get("h")
             if buf is None or buf.shape[0] != n:
                 buf = own_half["h"] = np.zeros(n)
+            return buf
+
+        def pressure_load(ctx):
+            """Every particle's load of Eq. 9 [N/m^3] under ``overburden = "pressure"``:
+            ``max(p, 0) / l0``, this step's PPE pressure (a wall's too, in place of the weight
+            above it); a buffer kept between steps. ``half`` stays zero (``contact`` only)."""
+            buf = own_half.get("load")
+            if buf is None or buf.shape[0] != len(ctx.x):
+                buf = own_half["load"] = np.empty(len(ctx.x))
+            np.maximum(ctx.p, 0.0, out=buf)
+            buf /= ctx.lattice.l0
             return buf
 
         def weight_run(ctx):
@@ -397,8 +457,11 @@ class Granular(MaterialModel):
                                 for m in ctx._tables["__materials__"].values()] + [0.0])
             # filled by this step's weight pass; zero for Eq. 9 as written
             half = half_weights(len(ctx.x))
+            load = ctx.accumulated_weight
+            if by_pressure:
+                load = pressure_load(ctx)
             gk.friction_budget(pi, pj, npairs, ctx.x, ctx.rho, ctx.kind, ctx.mat, ctx.acc_last,
-                               ctx.accumulated_weight, half, mu, wall_mu, k_bulk, k_wall, ctx.gravity / g,
+                               load, half, mu, wall_mu, k_bulk, k_wall, ctx.gravity / g,
                                ctx.dt, normal, budget, ctx.arrays.get("wall_friction", NO_FACTORS))
             keys = np.empty(npairs, dtype=np.int64)
             sign = np.empty(npairs)

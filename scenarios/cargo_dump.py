@@ -28,7 +28,7 @@ from multiphase_mps.pile import repose, speed_stats
 
 from .apparatus import (ApparatusParams, build_apparatus, container_history, fill_lattice,
                         in_container, pile_and_flight)
-from .common import granular_material, script_main
+from .common import OVERBURDENS, granular_material, script_main
 
 NAME = "cargo_dump"
 DESCRIPTION = "grains or water dumped from a container through a bottom opening; angle of repose"
@@ -42,8 +42,9 @@ class Params(ApparatusParams):
     mu: float = param(None, "", "override of the friction coefficient of a granular material",
                       lo=0.0, hi=10.0, optional=True)
     overburden: str = param(None, "", "override of a granular material's pair overburden: above "
-                            "(Eq. 8 as written) or contact (plus half the grain's own weight)",
-                            type=str, choices=("above", "contact"), optional=True)
+                            "(Eq. 8 as written), contact (plus half the grain's own weight) or "
+                            "pressure (the PPE's pressure, not the paper's)",
+                            type=str, choices=OVERBURDENS, optional=True)
     friction_blocks: int = param(None, "", "override of a granular material's friction_blocks: "
                                  "blocks of grains whose friction pairs are swept in parallel",
                                  type=int, lo=1, hi=64, optional=True)

@@ -8,6 +8,7 @@ import numpy as np
 
 from multiphase_mps import InputError, WallBlock, load_material
 from multiphase_mps.geometry import WALL_LAYERS, open_tank, tank_solids
+from mps_materials.granular import OVERBURDENS  # noqa: F401  (the scenarios' overburden choices)
 
 
 def tank_walls(lo, hi, l0: float, name: str = "tank") -> WallBlock:

@@ -30,8 +30,8 @@ from multiphase_mps.geometry import block, jitter, plate
 from multiphase_mps.operators import MATERIAL
 from multiphase_mps.pile import repose, speed_stats
 
-from .common import (domain_around, fall_velocity, granular_material, require_resolution, script_main,
-                     tank_walls)
+from .common import (OVERBURDENS, domain_around, fall_velocity, granular_material, require_resolution,
+                     script_main, tank_walls)
 
 NAME = "dam_break"
 DESCRIPTION = "a water column collapses in an open tank; surge front against Koshizuka-Oka and Martin-Moyce"
@@ -71,8 +71,9 @@ class Params(RunParams):
     mu: float = param(None, "", "override of the friction coefficient of a granular material",
                       lo=0.0, hi=10.0, optional=True)
     overburden: str = param(None, "", "override of a granular material's pair overburden: above "
-                            "(Eq. 8 as written) or contact (plus half the grain's own weight)",
-                            type=str, choices=("above", "contact"), optional=True)
+                            "(Eq. 8 as written), contact (plus half the grain's own weight) or "
+                            "pressure (the PPE's pressure, not the paper's)",
+                            type=str, choices=OVERBURDENS, optional=True)
     friction_blocks: int = param(None, "", "override of a granular material's friction_blocks: "
                                  "blocks of grains whose friction pairs are swept in parallel",
                                  type=int, lo=1, hi=64, optional=True)

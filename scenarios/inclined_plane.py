@@ -31,7 +31,8 @@ from multiphase_mps import InputError, ParticleBlock, Probe, RunParams, Scene, p
 from multiphase_mps.geometry import block, jitter
 from multiphase_mps.operators import MATERIAL
 
-from .common import domain_around, fall_velocity, load_material, require_resolution, script_main, tank_walls
+from .common import (OVERBURDENS, domain_around, fall_velocity, load_material, require_resolution,
+                     script_main, tank_walls)
 
 NAME = "inclined_plane"
 #: a launched layer's deceleration is fitted while its central third is faster than this share
@@ -49,9 +50,10 @@ class Params(RunParams):
     mu: float = param(None, "", "override of the friction coefficient", lo=0.0, hi=10.0, optional=True)
     scaling: str = param(None, "", "override of the friction scaling (paper or coulomb)", type=str,
                          choices=("paper", "coulomb"), optional=True)
-    overburden: str = param(None, "", "override of the pair overburden: above (Eq. 8 as written) "
-                            "or contact (plus half the grain's own weight)", type=str,
-                            choices=("above", "contact"), optional=True)
+    overburden: str = param(None, "", "override of the pair overburden: above (Eq. 8 as written), "
+                            "contact (plus half the grain's own weight) or pressure (the PPE's "
+                            "pressure, not the paper's)", type=str, choices=OVERBURDENS,
+                            optional=True)
     column: str = param(None, "", "override of the accumulated-weight column: step (Eq. 8 as "
                         "written) or tent (one grain per row at any tilt)", type=str,
                         choices=("step", "tent"), optional=True)

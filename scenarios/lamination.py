@@ -32,7 +32,7 @@ from multiphase_mps.pile import repose, speed_stats
 
 from .apparatus import (ApparatusParams, below_container, build_apparatus, container_history,
                         in_container, layered_fill, pile_and_flight)
-from .common import script_main
+from .common import OVERBURDENS, script_main
 
 NAME = "lamination"
 DESCRIPTION = "three grain populations dumped as six layers sort into density-specific laminae"
@@ -57,6 +57,9 @@ class Params(ApparatusParams):
                          choices=("paper", "coulomb"), optional=True, type=str)
     uniform_density: float = param(None, "kg/m3", "give every population this density (passive-"
                                    "tracer control)", lo=0.0, lo_open=True, hi=1e5, optional=True)
+    overburden: str = param(None, "", "override of the populations' pair overburden: above (Eq. 8 "
+                            "as written), contact or pressure (the PPE's pressure, not the "
+                            "paper's)", type=str, choices=OVERBURDENS, optional=True)
 
     def __post_init__(self):
         super().__post_init__()
@@ -76,6 +79,8 @@ def population_materials(p: Params):
             overrides["density"] = p.uniform_density
         if p.scaling is not None:
             overrides["scaling"] = p.scaling
+        if p.overburden is not None:
+            overrides["overburden"] = p.overburden
         try:
             m = load_material(name)
         except InputError as exc:

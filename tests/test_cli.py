@@ -149,6 +149,11 @@ MORE_BAD = [
     (["two_layer_hydrostatic", "--set", "lower_height=0"], {}, "lower_height"),
     (["sediment_into_water", "--set", "concentration=0"], {}, "concentration"),
     (["liquid_layering", "--set", "nu=-1"], {}, "nu"),
+    (["lamination", "--set", "overburden=upward"], {}, "overburden"),
+    # the PPE's pressure as the grains' load is for dry grains only (materials/granular.py)
+    (["sediment_into_water", "--set", "material={wetsand}"],
+     {"wetsand": 'model = "granular"\n[parameters]\ndensity = 2650.0\ngrain_diameter = 0.001\n'
+                 'overburden = "pressure"\n'}, "overburden"),
 ]
 
 

@@ -85,8 +85,9 @@ scaling's default stays Eq. 8 as written; the coulomb scaling's is the contact.
 **The PPE's pressure as the normal load** (``overburden = "pressure"``, opt-in; not the paper's
 Eq. 8). Eq. 8 is the weight of the column above a grain, a geometric stand-in for the normal
 stress that the grain carries; the pressure of the step's PPE is that stress itself, zero in free
-fall and at a free surface, and in a resting column it equals the weight above the contact
-(``p / l0 = p_h + rho g / 2``, the ``contact`` value). With this setting each grain's load in
+fall and at a free surface, and in a resting layer it is the weight above the contact
+(``p / l0 = p_h + rho g / 2``, the ``contact`` value) within 10 %
+(``tests/scenarios/test_granular_scenarios.py``). With this setting each grain's load in
 Eq. 9 is ``max(p, 0) / l0`` [N/m^3]; Eqs. 7, 10 and 11 are unchanged. It is where the two differ
 that matters: over an orifice that opens, or at the free face of a collapsing column, the grains
 still have the whole column above them (Eq. 8 keeps loading their pairs, a cohesion that a
@@ -94,20 +95,23 @@ Coulomb material does not have), while the stress that held them is gone. Measur
 (paper scaling, C = 0.2, one numba thread each):
 
 - the coarse cargo dump (l0 = 1 cm, 4 s), mu 0.1 / 0.2 / 0.3: 3.4 / 17 / 52 % of the fill left in
-  the container (as written: 80 % (the mouth chokes), 99 %, 100 % (the fill arches)), piles at
+  the container (as written: 76 % (the mouth chokes), 99 %, 100 % (the fill arches)), piles at
   9.7 / 23.7 / 38.8 deg, at rest;
 - the default cargo dump (l0 = 0.2/42 m, 5 s, seed 1 jittered by 0.05 l0), mu 0.1 / 0.2 / 0.3:
   2.0 / 2.9 / 6.0 % left, flanks at 0.2 / 16.5 / 24.2 deg: mu 0.1 spreads flat over the floor
-  (seed 0 too, 0.1 deg), mu 0.3 is still settling at 5 s;
+  (seed 0 too, 0.1 deg), mu 0.3 is still settling at 5 s; mu 0.2 over seeds 0 / 1 / 2: 14.4 /
+  16.5 / 16.3 deg (mean 15.7), at rest;
 - the granular dam break (mu 0.2, l0 = 1 cm): the column collapses into a dune whose face stands
-  at 35 deg, its front at 0.37 m at 0.4 s (as written: a vertical face, the front at 0.157 m);
+  at 35 deg, its front at 0.37 m at 0.4 s (as written: a vertical face, the front at 0.157 m); at
+  the paper's 1,800 grains, 10 s: a dune 0.205 m high with a 24.5 deg face, at rest;
 - the lamination (l0 = 1 cm, 4 s): 60 % of the fill stays on the ledges, segregation index 0.29
-  against 0.22 for its passive-tracer control, 1.3 laminae per transect against 0.7.
+  against 0.22 for its passive-tracer control, 1.3 laminae per transect against 0.7; at the
+  default l0 (5 s) 0.276 against 0.275 and 1.8 against 1.0: no segregation beyond the control.
 
 So the arches and the vertical face come from Eq. 8's load, not from static friction as such.
 The angles rise with mu, but each falls by 7 to 15 deg from l0 = 1 cm to the default l0, and at
-mu 0.1 nothing is left standing; in a resting layer the pressure is about 0.8 of the weight
-above the contact (the median over the settled dump's interior), since the Poisson wall rows of
+mu 0.1 nothing is left standing; in the settled dump's pile the pressure is about 0.8 of the
+weight above the contact (the median over its interior), since the Poisson wall rows of
 a granular scene lose flux up the side walls and static friction carries part of the weight.
 The paper's scaling keeps Eq. 8 as written by default.
 

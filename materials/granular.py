@@ -461,9 +461,7 @@ class Granular(MaterialModel):
                                 for m in ctx._tables["__materials__"].values()] + [0.0])
             # filled by this step's weight pass; zero for Eq. 9 as written
             half = half_weights(len(ctx.x))
-            load = ctx.accumulated_weight
-            if by_pressure:
-                load = pressure_load(ctx)
+            load = pressure_load(ctx) if by_pressure else ctx.accumulated_weight
             gk.friction_budget(pi, pj, npairs, ctx.x, ctx.rho, ctx.kind, ctx.mat, ctx.acc_last,
                                load, half, mu, wall_mu, k_bulk, k_wall, ctx.gravity / g,
                                ctx.dt, normal, budget, ctx.arrays.get("wall_friction", NO_FACTORS))
@@ -489,6 +487,8 @@ class Granular(MaterialModel):
                   "wall_mu": {m.name: m.wall_mu for m in mats},
                   "r_f": r_f, "scaling": self.values["scaling"], "K_bulk": k_bulk, "K_wall": k_wall,
                   "overburden": {m.name: m.overburden for m in mats}, "column": column}
+        if by_pressure:  # no column sum: its window and column do not apply
+            del params["r_f"], params["column"]
         terms = []
         drag_on = bool(fluids) and any(m.values["grain_diameter"] > 0 for m in mats)
         if drag_on:
@@ -520,6 +520,16 @@ class Granular(MaterialModel):
                 writes=("acc",), doc="Richardson-Zaki drag from the slip to the fluid neighbours, "
                 "exact relaxation; reaction on the fluid",
                 parameters={"grain_diameter": {m.name: m.values["grain_diameter"] for m in mats}}))
+        friction = Term(key="granular.friction", stage=Stage.CORRECT, material=self.name,
+                        group=grains, run=friction_run, sources=grains + ("wall",), form=Form.PAIR,
+                        reads=("v", "acc_last", "p" if by_pressure else "accumulated_weight"),
+                        writes=("v",), doc="static friction of Eqs. 7, 9-11 on u**, projected "
+                        "Gauss-Seidel" + (", the PPE's pressure as the load" if by_pressure else ""),
+                        parameters=params)
+        if by_pressure:
+            # the friction's load is the PPE's pressure and no drag runs (dry grains only), so
+            # nothing reads the column sum: it is not computed
+            return [friction] + terms
         return [
             Term(key="granular.accumulated_weight", stage=Stage.PREPARE, material=self.name,
                  group=grains, run=weight_run, sources=grains + ("wall",), form=Form.SCENE,
@@ -527,10 +537,7 @@ class Granular(MaterialModel):
                  doc="p_h: column sum of rho g over the connected column above (Eq. 8)",
                  parameters={"r_f": r_f, "column_gap_l0": COLUMN_GAP,
                              "column_contact_speed_sqrt_g_l0": COLUMN_CONTACT_SPEED}),
-            Term(key="granular.friction", stage=Stage.CORRECT, material=self.name, group=grains,
-                 run=friction_run, sources=grains + ("wall",), form=Form.PAIR,
-                 reads=("v", "acc_last", "accumulated_weight"), writes=("v",),
-                 doc="static friction of Eqs. 7, 9-11 on u**, projected Gauss-Seidel", parameters=params),
+            friction,
         ] + terms
 
     @staticmethod

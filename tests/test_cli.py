@@ -154,6 +154,10 @@ MORE_BAD = [
     (["sediment_into_water", "--set", "material={wetsand}"],
      {"wetsand": 'model = "granular"\n[parameters]\ndensity = 2650.0\ngrain_diameter = 0.001\n'
                  'overburden = "pressure"\n'}, "overburden"),
+    # ... and a choice for every granular material of the scene
+    (["lamination", "--set", "populations=lamination_4000,{pressand}"],
+     {"pressand": 'model = "granular"\n[parameters]\ndensity = 2000.0\noverburden = "pressure"\n'},
+     "overburden"),
 ]
 
 

@@ -9,7 +9,7 @@ stands at 35 deg with the pressure, its front at 0.47 m.
 """
 import numpy as np
 
-from multiphase_mps.run import simulate
+from multiphase_mps.run import prepare, simulate
 
 
 def _metrics(scenario, **overrides):
@@ -36,3 +36,12 @@ def test_with_the_pressure_load_the_granular_column_collapses_into_a_sloping_dun
     assert dune["angle_mean_deg"] is not None and 15.0 < dune["angle_mean_deg"] < 60.0
     ts, xs = np.array(m["front"]["t"]), np.array(m["front"]["x"])
     assert xs[np.argmin(np.abs(ts - 0.5))] > 0.15 + 0.05
+
+
+def test_with_the_pressure_load_the_plan_has_no_column_sum():
+    """Nothing reads Eq. 8's column sum when the load is the pressure (and no drag runs: dry grains
+    only), so the plan leaves it out; as written it is there."""
+    _m, _p, sim = prepare("cargo_dump", {"l0": "0.01", "overburden": "pressure"})
+    assert sim.plan.keys() == ["granular.friction"]
+    _m, _p, sim = prepare("cargo_dump", {"l0": "0.01"})
+    assert sim.plan.keys() == ["granular.accumulated_weight", "granular.friction"]

@@ -397,24 +397,27 @@ class Granular(MaterialModel):
                              "here: above or contact")
         by_pressure = all(by_pressure)
         column = self.column
-        # half of each grain's own (buoyant) weight where its material counts the overburden at
-        # the contact; written by the weight pass, read by the friction (CORRECT) of the same step
-        own_half = {}
+        # per-particle buffers kept between steps (no allocation per step), by name
+        buffers = {}
+
+        def buffer(name, n):
+            """The buffer ``name`` of ``n`` values, zero when (re)allocated."""
+            buf = buffers.get(name)
+            if buf is None or buf.shape[0] != n:
+                buf = buffers[name] = np.zeros(n)
+            return buf
 
         def half_weights(n):
-            """The per-particle half-weight buffer, kept between steps (no allocation per step)."""
-            buf = own_half.get("h")
-            if buf is None or buf.shape[0] != n:
-                buf = own_half["h"] = np.zeros(n)
-            return buf
+            """Half of each grain's own (buoyant) weight where its material counts the overburden
+            at the contact, else zero; written by the weight pass, read by the friction (CORRECT)
+            of the same step."""
+            return buffer("half", n)
 
         def pressure_load(ctx):
             """Every particle's load of Eq. 9 [N/m^3] under ``overburden = "pressure"``:
             ``max(p, 0) / l0``, this step's PPE pressure (a wall's too, in place of the weight
-            above it); a buffer kept between steps. ``half`` stays zero (``contact`` only)."""
-            buf = own_half.get("load")
-            if buf is None or buf.shape[0] != len(ctx.x):
-                buf = own_half["load"] = np.empty(len(ctx.x))
+            above it). ``half`` stays zero (``contact`` only)."""
+            buf = buffer("load", len(ctx.x))
             np.maximum(ctx.p, 0.0, out=buf)
             buf /= ctx.lattice.l0
             return buf

@@ -7,7 +7,8 @@ Prints a table (one row per cell: scenario, factor, level, verdict, steps, wall 
 writes ``OUT/stability.json`` (every cell with its audit) and ``OUT/stability_map.png`` (a coloured
 map: rows are scenario x factor, columns the factor's levels). Cells run as independent
 ``mps run`` child processes, ``--jobs`` at a time, one numba thread each. Exit code 1 if any cell
-is a silent failure or an error.
+is a silent failure or an error (a ``flagged`` cell, a volume drift the engine reported itself,
+is counted and shown apart, not as a pass).
 """
 from __future__ import annotations
 
@@ -23,8 +24,8 @@ from multiphase_mps.output import json_safe
 from multiphase_mps.stability import (BASES, FACTORS, QUICK_FACTORS, VERDICTS, as_row, make_cells,
                                       run_cell)
 
-COLOURS = {"stable": "#4caf50", "detected": "#ffb300", "refused": "#90a4ae", "silent": "#d32f2f",
-           "error": "#6a1b9a"}
+COLOURS = {"stable": "#4caf50", "detected": "#ffb300", "flagged": "#ef6c00", "refused": "#90a4ae",
+           "silent": "#d32f2f", "error": "#6a1b9a"}
 
 
 def plot(cells, path: Path) -> None:

@@ -48,6 +48,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .bulk import (DRIFT_MIN_FRAMES, VOLUME_TOL, drift_beyond, dual_volume, frame_volume,  # noqa: F401
+                   frame_volume_scatter, interior, interior_volume, number_density, volume_drift)
 from .output import read_frame, read_pvd
 
 
@@ -87,114 +89,8 @@ def _hull(geometry: dict):
     return np.min([b[0] for b in boxes], axis=0), np.max([b[1] for b in boxes], axis=0)
 
 
-def number_density(x: np.ndarray, others: np.ndarray, re: float,
-                   with_count: bool = False) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
-    """n_i = sum_j (1 - r_ij^2 / re^2)^3 over every particle j (material and wall) within re of
-    material particle i (the paper's weight, Eq. 4), from positions alone; with ``with_count``
-    also the number of those neighbours."""
-    from scipy.spatial import cKDTree
-
-    pts = np.concatenate([x, others])
-    pairs = cKDTree(pts).query_pairs(re, output_type="ndarray")
-    r2 = np.sum((pts[pairs[:, 0]] - pts[pairs[:, 1]]) ** 2, axis=1)
-    w = (1.0 - r2 / re ** 2) ** 3
-    n = np.bincount(pairs[:, 0], w, len(pts)) + np.bincount(pairs[:, 1], w, len(pts))
-    if not with_count:
-        return n[: len(x)]
-    count = np.bincount(pairs[:, 0], minlength=len(pts)) + np.bincount(pairs[:, 1], minlength=len(pts))
-    return n[: len(x)], count[: len(x)]
-
-
-def dual_volume(points: np.ndarray) -> np.ndarray:
-    """Each point's share [m^dim] of the Delaunay triangulation of ``points`` (rows: 2D or 3D):
-    every simplex's volume split equally among its dim + 1 vertices.
-
-    The shares sum to the triangulated volume, so the mean share over a bulk (points whose
-    simplices all lie inside the material) is its volume per particle whatever the arrangement:
-    l0^dim on a square lattice, on a hexagonal packing of the same density and on a jittered
-    lattice alike. A 3D lattice's cospherical points are cut into simplices that give its points
-    unequal shares; they average out over a bulk (within 0.1 % over 3,375 points, up to 3 % off over
-    125; ``tests/engine/test_audit.py``)."""
-    from math import factorial
-
-    from scipy.spatial import Delaunay
-
-    dim = points.shape[1]
-    share = np.zeros(len(points))
-    if len(points) < dim + 2:
-        return share
-    simplices = Delaunay(points).simplices
-    edges = points[simplices[:, 1:]] - points[simplices[:, :1]]
-    vol = np.abs(np.linalg.det(edges)) / factorial(dim)
-    np.add.at(share, simplices.ravel(), np.repeat(vol / (dim + 1), dim + 1))
-    return share
-
-
-#: frames the volume drift needs at least to be judged
-DRIFT_MIN_FRAMES = 3
-
-
-def frame_volume_scatter(count: float) -> float:
-    """Scatter (standard deviation) of one frame's interior volume estimate over ``count``
-    particles of a disordered bulk: ``0.22 count^-3/4``, the upper end of what was measured on
-    lattices jittered by 0.1 and 0.2 l0 (0.16 and 0.22 count^-3/4: 0.52 and 0.69 % at 100
-    particles; ``tests/engine/test_audit.py``). A region's shares sum to its area, so only its
-    rim, about ``count^1/2`` particles, scatters: hence the power -3/4 rather than -1/2."""
-    return 0.22 * max(float(count), 1.0) ** -0.75
-
-
-def volume_drift(times, volumes, counts, tol: float) -> tuple[float, float, int, bool]:
-    """(mean, standard error, frames, judged) of the measured ``volumes`` (NaN: no bulk; over
-    ``counts`` interior particles) at ``times`` in the second half of the run
-    (``t >= t_last / 2``). The standard error is the larger of the frames' own scatter and
-    :func:`frame_volume_scatter`, over the square root of the frames (a few frames can agree
-    by chance). Judged when at least :data:`DRIFT_MIN_FRAMES` frames were measured and the
-    standard error is at most ``tol / 3`` (the module docstring says why one frame is not
-    enough)."""
-    t = np.asarray(times, float)
-    v = np.asarray(volumes, float)
-    c = np.asarray(counts, float)
-    keep = (t >= 0.5 * t[-1]) & np.isfinite(v) if len(t) else np.zeros(0, bool)
-    v, c = v[keep], c[keep]
-    k = len(v)
-    if k == 0:
-        return float("nan"), float("nan"), 0, False
-    mean = float(np.mean(v))
-    own = float(np.std(v, ddof=1)) if k > 1 else 0.0
-    se = max(own, frame_volume_scatter(float(np.mean(c)))) / np.sqrt(k)
-    return mean, se, k, bool(k >= DRIFT_MIN_FRAMES and se <= tol / 3.0)
-
-
-def interior_volume(x: np.ndarray, walls: np.ndarray, inner: np.ndarray, l0: float) -> float:
-    """Mean volume per particle of the material particles ``inner`` over l0^dim, less 1
-    (:func:`dual_volume` of the material ``x`` and the wall particles ``walls`` together)."""
-    share = dual_volume(np.concatenate([x, walls]))[: len(x)]
-    return float(np.mean(share[inner]) / l0 ** x.shape[1] - 1.0)
-
-
-def interior(x: np.ndarray, n: np.ndarray, n0: float, reach: float, beta: float = 0.97,
-             count: np.ndarray | None = None, count0: float | None = None,
-             count_ratio: float = 0.85) -> np.ndarray:
-    """Particles farther than ``reach`` from any surface particle: n < beta n0 and, where the
-    neighbour counts are given, fewer than ``count_ratio count0`` neighbours too (the two
-    criteria of method.md section 2). The count keeps a disordered bulk a bulk: in a lattice
-    jittered by 0.1 to 0.2 l0 many inner particles have n below 0.97 n0 (the weight is steep at
-    close range) but a full neighbourhood; by n alone the cargo dump's jittered pile (0.2 l0,
-    1.5 s) had no interior at all and its volume went unjudged, with both criteria 83 % of it is
-    interior, at n/n0 - 1 = -0.17 %."""
-    from scipy.spatial import cKDTree
-
-    surface = n < beta * n0
-    if count is not None and count0 is not None:
-        surface &= count < count_ratio * count0
-    if not surface.any():
-        return np.ones(len(x), bool)
-    d, _ = cKDTree(x[surface]).query(x, k=1, distance_upper_bound=reach)
-    return ~np.isfinite(d)
-
-
 def audit_run(run_dir: Path, leak_depth: float = 0.25, energy_tol: float = 0.02,
-              volume_tol: float = 0.01) -> Audit:
+              volume_tol: float = VOLUME_TOL) -> Audit:
     """Judge the frames of ``run_dir`` (see the module docstring); never raises on bad physics."""
     run_dir = Path(run_dir)
     summary = json.loads((run_dir / "summary.json").read_text())
@@ -261,19 +157,12 @@ def audit_run(run_dir: Path, leak_depth: float = 0.25, energy_tol: float = 0.02,
         else:
             res.energy_excess_max = float("nan")
         walls = f["points"][~mat][:, [0, 2]] if dim == 2 else f["points"][~mat]
-        n, count = number_density(x, walls, summary["lattice"]["re"], with_count=True)
-        inner = interior(x, n, n0, 3.0 * l0, count=count,
-                         count0=summary["lattice"].get("neighbor_count0"))
-        # a flow in motion has no bulk to speak of (a splash or a thin sheet counts as surface)
-        bulk = inner.sum() >= 0.1 * len(x)
-        counts.append(int(inner.sum()))
+        lat = summary["lattice"]
+        fv = frame_volume(x, walls, lat["re"], n0, lat.get("neighbor_count0"), l0)
+        counts.append(fv.count)
         times.append(t)
-        if bulk:
-            volumes.append(interior_volume(x, walls, inner, l0))
-            n_ratios.append(float(np.mean(n[inner]) / n0 - 1.0))
-        else:
-            volumes.append(float("nan"))
-            n_ratios.append(float("nan"))
+        volumes.append(fv.volume)
+        n_ratios.append(fv.n_ratio)
     if volumes:
         res.volume_last, res.n_ratio_last = volumes[-1], n_ratios[-1]
         if np.isfinite(volumes).any():
@@ -284,8 +173,7 @@ def audit_run(run_dir: Path, leak_depth: float = 0.25, energy_tol: float = 0.02,
         drift, se, k, judged = volume_drift(times, volumes, counts, volume_tol)
         res.volume_drift, res.volume_drift_se, res.volume_frames, res.volume_judged = drift, se, k, judged
         # unjudged (too few frames, or too small an interior): fails only when clearly past it
-        beyond = abs(drift) > volume_tol if judged else \
-            bool(np.isfinite(drift) and abs(drift) > volume_tol + 3.0 * se)
+        beyond = drift_beyond(drift, se, judged, volume_tol)
         if beyond:
             fail("volume", frames[-1][0], f"interior volume per particle / l0^{dim} - 1 = "
                                           f"{drift:+.4f} +- {se:.4f} (mean of {k} frames of the "

@@ -101,6 +101,9 @@ def _cmd_run(args, argv) -> int:
         res = simulate(args.scenario, sets, out, overwrite=args.overwrite, unsafe_dt=args.unsafe_dt,
                        progress=not args.quiet, max_steps=args.max_steps,
                        command=["mps"] + list(argv), log=log, checkpoint_wall_s=args.checkpoint_every)
+    if args.quiet:  # the log is off, but what the run reports without stopping is not
+        for w in res.warnings:
+            print(f"warning: {w['check']}: {w['detail']}; limit: {w['limit']}", file=sys.stderr)
     if args.plot and res.out_dir is not None and res.status != "unstable":
         from . import registry
 

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__, registry
+from .bulk import BulkVolumeWatch
 from .checkpoint import CHECKPOINT, Progress, load_checkpoint, save_checkpoint
 from .config import SolverConfig
 from .errors import InputError, SimulationUnstable
@@ -43,6 +44,10 @@ class RunResult:
     exit_code: int = 0
     diagnostic: dict | None = None
     metrics: dict = field(default_factory=dict)
+    #: the bulk's volume drift over the written frames (:class:`~multiphase_mps.bulk.BulkVolumeWatch`)
+    bulk_volume: dict = field(default_factory=dict)
+    #: what the run reports without stopping: dicts with check, time, particle_ids, limit, detail
+    warnings: list = field(default_factory=list)
     wall_time: float = 0.0
     compile_time: float = 0.0
     summary: dict = field(default_factory=dict)
@@ -249,6 +254,7 @@ def _execute(mod, scenario, params, sim, out, writer, base, prog: Progress, fres
     frame_dt = params.frame_dt
     end_time = params.end_time
     probes = prog.series
+    watch = BulkVolumeWatch(sim.lattice, end_time)
 
     def sample():
         st = sim.state
@@ -274,7 +280,12 @@ def _execute(mod, scenario, params, sim, out, writer, base, prog: Progress, fres
         if writer is not None:
             t0 = time.perf_counter()
             writer.write(sim.state.arrays, sim.state.time, sim.state.next_frame)
-            sim.timers.add("output", time.perf_counter() - t0)
+            t1 = time.perf_counter()
+            sim.timers.add("output", t1 - t0)
+            # the bulk's volume, a property of the frames (a run without output has none)
+            if watch.due(sim.state.time):
+                watch.sample(probes, sim.state.time, sim.state.arrays)
+                sim.timers.add("bulk_volume", time.perf_counter() - t1)
         sim.state.next_frame += 1
 
     def due_frame(t: float | None = None) -> bool:
@@ -357,7 +368,8 @@ def _execute(mod, scenario, params, sim, out, writer, base, prog: Progress, fres
     prog.wall_time += time.perf_counter() - t_start
     res.wall_time = prog.wall_time
     res.compile_time = prog.compile_time
-    res.probes = {k: (np.array(t), np.array(v)) for k, (t, v) in probes.items()}
+    res.probes = {k: (np.array(t), np.array(v)) for k, (t, v) in probes.items()
+                  if k not in BulkVolumeWatch.SERIES}
     if writer is not None:
         if res.status == "unstable":
             sim.state.save(out / "last_good_state.npz")
@@ -366,6 +378,12 @@ def _execute(mod, scenario, params, sim, out, writer, base, prog: Progress, fres
                 frame()  # the end time always has a frame
             sim.state.save(out / "state.npz")
         checkpoint()  # the state a resume continues from (after a blow-up: the last good one)
+    res.bulk_volume, warning = watch.report(probes, sim.state.arrays, sim.state.arrays["id"][
+        sim.state.arrays["kind"] == MATERIAL])
+    if warning is not None:
+        res.warnings.append(warning)
+        log(f"warning: {warning['check']}: {warning['detail']}; limit: {warning['limit']}; "
+            f"particle ids: {warning['particle_ids']}")
     if res.status in ("completed", "stopped at max_steps"):
         try:
             res.metrics = mod.postprocess(res) if hasattr(mod, "postprocess") else {}
@@ -405,4 +423,8 @@ def summary(res: RunResult, base: dict) -> dict:
             # material particles thrown over the walls of an open tank (Scene.escape_above)
             "escaped": {"count": int(sim.state.ledger.get("escaped", 0)),
                         "first": sim.state.extra.get("escaped", [])[:100]},
-            "metrics": json_safe(res.metrics)}
+            "metrics": json_safe(res.metrics),
+            # extensions of the contract: the bulk's volume over the frames, and what the run
+            # reported without stopping (each warning as a diagnostic: check, time, particle
+            # ids, limit, detail)
+            "bulk_volume": json_safe(res.bulk_volume), "warnings": json_safe(res.warnings)}

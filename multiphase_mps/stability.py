@@ -8,9 +8,13 @@ cells can share the machine). Its verdict:
 - ``detected``: the engine stopped the run (exit 3, with its diagnostic) and every frame written
   before the stop passes the audit;
 - ``refused``: the input was rejected before compute (exit 2, its one-line reason);
+- ``flagged``: the run went to its end, the audit fails on the volume drift alone, and the engine
+  reported that very drift itself (``summary.json`` → ``warnings``, check ``volume``: the bulk
+  watch of :mod:`multiphase_mps.bulk`, which warns rather than stops); a real defect of the
+  result, but not a silent one;
 - ``silent``: the audit fails (on a written frame, or the interior's volume drift over the second
-  half of the frames), whatever the exit code: a failure the engine did not catch (or caught
-  late). There must be none;
+  half of the frames) and the engine neither stopped nor reported it, whatever the exit code: a
+  failure the engine did not catch (or caught late). There must be none;
 - ``error``: any other exit code (a crash: a defect, counted apart).
 
 Factors (``FACTORS``): the time step as a multiple of the Courant-1 step ``l0 / U`` (fixed ``dt``
@@ -29,7 +33,7 @@ from pathlib import Path
 
 from .audit import audit_run
 
-VERDICTS = ("stable", "detected", "refused", "silent", "error")
+VERDICTS = ("stable", "detected", "flagged", "refused", "silent", "error")
 
 
 @dataclass
@@ -190,9 +194,27 @@ def run_cell(cell: Cell, out_root: Path, keep_frames: bool = False, timeout: flo
     except (OSError, ValueError, KeyError) as exc:
         cell.verdict, cell.message = "error", f"{tail} ({exc!r})"
         return cell
-    if not a.passed:
+    classify(cell, s, a, tail)
+    if not keep_frames:
+        for f in (out / "frames").glob("*.vtp"):
+            f.unlink()
+        for f in out.glob("*.npz"):
+            f.unlink()
+    return cell
+
+
+def classify(cell: Cell, summary: dict, audit, tail: str = "") -> Cell:
+    """Set ``cell.verdict`` and ``cell.message`` from its exit code, its ``summary.json`` and the
+    frame auditor's :class:`~multiphase_mps.audit.Audit` (the module docstring's rules)."""
+    failed = {f["check"] for f in audit.failures}
+    warned = [w for w in summary.get("warnings") or [] if w.get("check") == "volume"]
+    if not audit.passed and cell.exit_code == 0 and failed == {"volume"} and warned:
+        cell.verdict = "flagged"
+        cell.message = f"engine warning: {warned[0].get('detail')}"
+    elif not audit.passed:
         cell.verdict = "silent"
-        cell.message = "; ".join(f"{f['check']} at t = {f['time']:.4g}: {f['detail']}" for f in a.failures[:3])
+        cell.message = "; ".join(f"{f['check']} at t = {f['time']:.4g}: {f['detail']}"
+                                 for f in audit.failures[:3])
     elif cell.exit_code == 0:
         cell.verdict = "stable"
     elif cell.exit_code == 3:
@@ -201,11 +223,6 @@ def run_cell(cell: Cell, out_root: Path, keep_frames: bool = False, timeout: flo
         cell.message = f"{d.get('check')} at step {d.get('step')}, t = {d.get('time', 0):.4g} s: {d.get('detail')}"
     else:
         cell.verdict, cell.message = "error", tail
-    if not keep_frames:
-        for f in (out / "frames").glob("*.vtp"):
-            f.unlink()
-        for f in out.glob("*.npz"):
-            f.unlink()
     return cell
 
 

@@ -1,0 +1,254 @@
+"""The bulk's volume per particle, measured geometrically: shared by the engine's own watch
+(:class:`BulkVolumeWatch`, on the written frames of a run's second half) and the frame auditor
+(:mod:`multiphase_mps.audit`).
+
+The PPE holds the number density n at n0 (method.md section 2, step 4), but n depends on the
+arrangement as well as on the volume: at unchanged volume a hexagonal packing reads
+n / n0 - 1 = -1.3 % against the square lattice that defines n0. A sheared or chained packing of
+grains therefore reaches n = n0 only when compressed, by 1 to 2 % in the stability map's cargo
+dumps (docs/stability.md). The engine's own measure, n, cannot see that; the volume per particle
+of the interior, each particle's share of the Delaunay triangulation (:func:`dual_volume`), can,
+whatever the arrangement. The bound is method.md section 5's: the interior's volume drifts by
+less than 1 %.
+
+The interior is the material farther than 3 l0 from any surface particle (:func:`interior`); one
+frame's estimate scatters by about ``0.22 N^-3/4`` over N interior particles
+(:func:`frame_volume_scatter`), so the drift is judged on the mean of the frames of the run's
+second half (:func:`volume_drift`).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def number_density(x: np.ndarray, others: np.ndarray, re: float,
+                   with_count: bool = False) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+    """n_i = sum_j (1 - r_ij^2 / re^2)^3 over every particle j (material and wall) within re of
+    material particle i (the paper's weight, Eq. 4), from positions alone; with ``with_count``
+    also the number of those neighbours."""
+    from scipy.spatial import cKDTree
+
+    pts = np.concatenate([x, others])
+    pairs = cKDTree(pts).query_pairs(re, output_type="ndarray")
+    r2 = np.sum((pts[pairs[:, 0]] - pts[pairs[:, 1]]) ** 2, axis=1)
+    w = (1.0 - r2 / re ** 2) ** 3
+    n = np.bincount(pairs[:, 0], w, len(pts)) + np.bincount(pairs[:, 1], w, len(pts))
+    if not with_count:
+        return n[: len(x)]
+    count = np.bincount(pairs[:, 0], minlength=len(pts)) + np.bincount(pairs[:, 1], minlength=len(pts))
+    return n[: len(x)], count[: len(x)]
+
+
+def dual_volume(points: np.ndarray) -> np.ndarray:
+    """Each point's share [m^dim] of the Delaunay triangulation of ``points`` (rows: 2D or 3D):
+    every simplex's volume split equally among its dim + 1 vertices.
+
+    The shares sum to the triangulated volume, so the mean share over a bulk (points whose
+    simplices all lie inside the material) is its volume per particle whatever the arrangement:
+    l0^dim on a square lattice, on a hexagonal packing of the same density and on a jittered
+    lattice alike. A 3D lattice's cospherical points are cut into simplices that give its points
+    unequal shares; they average out over a bulk (within 0.1 % over 3,375 points, up to 3 % off over
+    125; ``tests/engine/test_audit.py``)."""
+    from math import factorial
+
+    from scipy.spatial import Delaunay
+
+    dim = points.shape[1]
+    share = np.zeros(len(points))
+    if len(points) < dim + 2:
+        return share
+    simplices = Delaunay(points).simplices
+    edges = points[simplices[:, 1:]] - points[simplices[:, :1]]
+    vol = np.abs(np.linalg.det(edges)) / factorial(dim)
+    np.add.at(share, simplices.ravel(), np.repeat(vol / (dim + 1), dim + 1))
+    return share
+
+
+#: frames the volume drift needs at least to be judged
+DRIFT_MIN_FRAMES = 3
+
+
+def frame_volume_scatter(count: float) -> float:
+    """Scatter (standard deviation) of one frame's interior volume estimate over ``count``
+    particles of a disordered bulk: ``0.22 count^-3/4``, the upper end of what was measured on
+    lattices jittered by 0.1 and 0.2 l0 (0.16 and 0.22 count^-3/4: 0.52 and 0.69 % at 100
+    particles; ``tests/engine/test_audit.py``). A region's shares sum to its area, so only its
+    rim, about ``count^1/2`` particles, scatters: hence the power -3/4 rather than -1/2."""
+    return 0.22 * max(float(count), 1.0) ** -0.75
+
+
+def volume_drift(times, volumes, counts, tol: float) -> tuple[float, float, int, bool]:
+    """(mean, standard error, frames, judged) of the measured ``volumes`` (NaN: no bulk; over
+    ``counts`` interior particles) at ``times`` in the second half of the run
+    (``t >= t_last / 2``). The standard error is the larger of the frames' own scatter and
+    :func:`frame_volume_scatter`, over the square root of the frames (a few frames can agree
+    by chance). Judged when at least :data:`DRIFT_MIN_FRAMES` frames were measured and the
+    standard error is at most ``tol / 3`` (the module docstring says why one frame is not
+    enough)."""
+    t = np.asarray(times, float)
+    v = np.asarray(volumes, float)
+    c = np.asarray(counts, float)
+    keep = (t >= 0.5 * t[-1]) & np.isfinite(v) if len(t) else np.zeros(0, bool)
+    v, c = v[keep], c[keep]
+    k = len(v)
+    if k == 0:
+        return float("nan"), float("nan"), 0, False
+    mean = float(np.mean(v))
+    own = float(np.std(v, ddof=1)) if k > 1 else 0.0
+    se = max(own, frame_volume_scatter(float(np.mean(c)))) / np.sqrt(k)
+    return mean, se, k, bool(k >= DRIFT_MIN_FRAMES and se <= tol / 3.0)
+
+
+def interior_volume(x: np.ndarray, walls: np.ndarray, inner: np.ndarray, l0: float) -> float:
+    """Mean volume per particle of the material particles ``inner`` over l0^dim, less 1
+    (:func:`dual_volume` of the material ``x`` and the wall particles ``walls`` together)."""
+    share = dual_volume(np.concatenate([x, walls]))[: len(x)]
+    return float(np.mean(share[inner]) / l0 ** x.shape[1] - 1.0)
+
+
+def interior(x: np.ndarray, n: np.ndarray, n0: float, reach: float, beta: float = 0.97,
+             count: np.ndarray | None = None, count0: float | None = None,
+             count_ratio: float = 0.85) -> np.ndarray:
+    """Particles farther than ``reach`` from any surface particle: n < beta n0 and, where the
+    neighbour counts are given, fewer than ``count_ratio count0`` neighbours too (the two
+    criteria of method.md section 2). The count keeps a disordered bulk a bulk: in a lattice
+    jittered by 0.1 to 0.2 l0 many inner particles have n below 0.97 n0 (the weight is steep at
+    close range) but a full neighbourhood; by n alone the cargo dump's jittered pile (0.2 l0,
+    1.5 s) had no interior at all and its volume went unjudged, with both criteria 83 % of it is
+    interior, at n/n0 - 1 = -0.17 %."""
+    from scipy.spatial import cKDTree
+
+    surface = n < beta * n0
+    if count is not None and count0 is not None:
+        surface &= count < count_ratio * count0
+    if not surface.any():
+        return np.ones(len(x), bool)
+    d, _ = cKDTree(x[surface]).query(x, k=1, distance_upper_bound=reach)
+    return ~np.isfinite(d)
+
+
+#: the interior must hold this share of the material for a frame's volume to be measured: a flow
+#: in motion has no bulk to speak of (a splash or a thin sheet counts as surface)
+BULK_SHARE = 0.1
+#: the interior: farther than this many l0 from any surface particle
+INTERIOR_REACH = 3.0
+
+
+@dataclass
+class FrameVolume:
+    """One frame's bulk: ``volume`` (interior volume per particle / l0^dim - 1, NaN without a
+    bulk), ``n_ratio`` (interior mean n / n0 - 1, NaN without a bulk), ``count`` (interior
+    particles) and ``tightest`` (indices into the material rows of the interior particles with
+    the smallest Delaunay share, smallest first)."""
+
+    volume: float
+    n_ratio: float
+    count: int
+    tightest: np.ndarray
+
+
+def frame_volume(x: np.ndarray, walls: np.ndarray, re: float, n0: float, count0: float | None,
+                 l0: float, tightest: int = 10) -> FrameVolume:
+    """The bulk of one frame: material positions ``x`` and wall (and dummy) positions ``walls``,
+    both (N, dim) [m]; the lattice's ``re``, ``n0`` and interior neighbour count ``count0``."""
+    n, count = number_density(x, walls, re, with_count=True)
+    inner = interior(x, n, n0, INTERIOR_REACH * l0, count=count, count0=count0)
+    k = int(inner.sum())
+    if k == 0 or k < BULK_SHARE * len(x):
+        return FrameVolume(float("nan"), float("nan"), k, np.zeros(0, np.int64))
+    share = dual_volume(np.concatenate([x, walls]))[: len(x)]
+    rows = np.flatnonzero(inner)
+    order = rows[np.argsort(share[rows], kind="stable")[:tightest]]
+    return FrameVolume(float(np.mean(share[inner]) / l0 ** x.shape[1] - 1.0),
+                       float(np.mean(n[inner]) / n0 - 1.0), k, order)
+
+
+#: the bound of method.md section 5 on the interior's volume drift
+VOLUME_TOL = 0.01
+
+
+def drift_beyond(drift: float, se: float, judged: bool, tol: float = VOLUME_TOL) -> bool:
+    """Whether a drift (:func:`volume_drift`) is past ``tol``: where it is judged, its mean;
+    where it is not (too few frames, too small an interior), only when clearly past it, by
+    three standard errors."""
+    if judged:
+        return abs(drift) > tol
+    return bool(np.isfinite(drift) and abs(drift) > tol + 3.0 * se)
+
+
+class BulkVolumeWatch:
+    """The engine's own watch on the bulk's volume, sampled at the written frames of the run's
+    second half (from ``end_time / 2`` on: the frames :func:`volume_drift` judges; a frame's
+    Delaunay triangulation is most of the watch's cost, about 35 ms at 6,000 points).
+
+    Number-density incompressibility cannot see a packing compacted at n = n0 (module
+    docstring), and stopping the run for it would stop a settled pile that is merely 1 % denser
+    than its lattice; so the watch does not stop a run. It keeps the frames' interior volume in
+    the run's progress (:data:`SERIES`, which checkpoints carry across a resume), and at the end
+    reports the drift in ``summary.json`` → ``bulk_volume`` with, past the bound, a warning in
+    ``summary.json`` → ``warnings`` (check ``volume``: the drift, the bound, the interior particles
+    packed tightest) and on stderr. The frame auditor judges the same measure from the written
+    frames alone."""
+
+    #: the progress series (time, value) the watch keeps
+    SERIES = ("_bulk_volume", "_bulk_count")
+
+    def __init__(self, lattice, end_time: float, tol: float = VOLUME_TOL):
+        self.lattice = lattice
+        self.end_time = end_time
+        self.tol = tol
+
+    def due(self, time: float) -> bool:
+        """Whether a frame at ``time`` [s] is measured: it lies in the run's second half (a
+        run that stops early has measured only the frames of the planned second half)."""
+        return time >= 0.5 * self.end_time * (1.0 - 1e-9)
+
+    def measure(self, arrays: dict) -> FrameVolume:
+        """The bulk of the state ``arrays`` (``x``, ``kind``: material rows are kind 0)."""
+        from .operators import MATERIAL
+
+        mat = arrays["kind"] == MATERIAL
+        lat = self.lattice
+        return frame_volume(arrays["x"][mat], arrays["x"][~mat], lat.re, lat.n0,
+                            lat.neighbor_count0, lat.l0)
+
+    def sample(self, series: dict, time: float, arrays: dict) -> None:
+        """Measure the state ``arrays`` at ``time`` [s] into the progress ``series``."""
+        fv = self.measure(arrays)
+        for name, value in zip(self.SERIES, (fv.volume, float(fv.count))):
+            t, v = series.setdefault(name, ([], []))
+            t.append(float(time))
+            v.append(value)
+
+    def report(self, series: dict, arrays: dict, ids: np.ndarray) -> tuple[dict, dict | None]:
+        """(``bulk_volume`` for the summary, the warning or None) from the ``series`` sampled;
+        ``arrays`` and ``ids`` (the material rows' particle ids) name the tightest particles."""
+        times, volumes = series.get(self.SERIES[0], ([], []))
+        counts = series.get(self.SERIES[1], ([], []))[1]
+        if not times:
+            return {"frames": 0}, None
+        drift, se, k, judged = volume_drift(times, volumes, counts, self.tol)
+        finite = np.isfinite(np.asarray(volumes, float))
+        out = {"drift": drift, "drift_se": se, "frames_judged": k, "judged": judged,
+               "frames": len(times), "last": float(volumes[-1]), "bound": self.tol,
+               "max_abs": float(np.max(np.abs(np.asarray(volumes)[finite]))) if finite.any()
+               else float("nan"),
+               "measure": "interior volume per particle / l0^dim - 1 (Delaunay shares), mean "
+                          "over the frames of the second half"}
+        if not drift_beyond(drift, se, judged, self.tol):
+            return out, None
+        fv = self.measure(arrays)
+        kind = "compacted" if drift < 0 else "dilated"
+        warning = {"check": "volume", "time": float(times[-1]),
+                   "particle_ids": [int(i) for i in ids[fv.tightest]],
+                   "limit": f"|interior volume per particle / l0^dim - 1| <= {self.tol:g} "
+                            "(method.md section 5)",
+                   "detail": f"the bulk is {kind}: interior volume per particle / l0^dim - 1 = "
+                             f"{drift:+.4f} +- {se:.4f} over {k} frames of the second half, at "
+                             "n / n0 - 1 = "
+                             f"{fv.n_ratio:+.4f}; the PPE holds n = n0, which a sheared or chained "
+                             "packing reaches only compressed (docs/stability.md); the ids are "
+                             "the interior particles packed tightest in the last frame"}
+        return out, warning

@@ -1,0 +1,94 @@
+"""The engine's own watch on the bulk's volume (:class:`multiphase_mps.bulk.BulkVolumeWatch`):
+on a run it reports the same drift as the frame auditor reads from the written frames; a bulk
+compacted past method.md's 1 % bound is reported with a warning that names the measure, the
+bound and the particles packed tightest, and one at its volume is not; the stability map calls
+a cell whose only failure is a drift the engine reported ``flagged``, and any other ``silent``.
+The run that needs it, the coarse cargo dump at mu 0.1 that compacts by 1.8 %, is in the slow
+lane (tests/scenarios/test_stability_cells.py)."""
+import json
+
+import numpy as np
+import pytest
+
+from multiphase_mps.audit import Audit, audit_run
+from multiphase_mps.bulk import VOLUME_TOL, BulkVolumeWatch
+from multiphase_mps.kernel import lattice_constants
+from multiphase_mps.operators import MATERIAL
+from multiphase_mps.run import simulate
+from multiphase_mps.stability import Cell, classify
+
+
+def test_the_watch_reports_what_the_auditor_reads_from_the_frames(tmp_path):
+    out = tmp_path / "run"
+    simulate("hydrostatic", {"l0": "0.01", "end_time": "0.3", "settle_time": "0.1", "frame_dt": "0.05"},
+             out, progress=False, log=lambda *a, **k: None)
+    s = json.loads((out / "summary.json").read_text())
+    a = audit_run(out)
+    bulk = s["bulk_volume"]
+    # the same frames, the same measure: equal to round-off (positions are written in float64);
+    # the watch measures only the second half's frames (0.15 to 0.3 s of the 7), which the drift
+    # is judged on
+    assert a.frames == 7 and bulk["frames"] == bulk["frames_judged"] == a.volume_frames == 4
+    assert bulk["judged"] and a.volume_judged
+    assert bulk["drift"] == pytest.approx(a.volume_drift, abs=1e-12)
+    assert bulk["last"] == pytest.approx(a.volume_last, abs=1e-12)
+    # a column at rest keeps its volume: no warning
+    assert abs(bulk["drift"]) < VOLUME_TOL and s["warnings"] == []
+
+
+def _bulk_arrays(scale: float, jitter: float = 0.0):
+    """A 40 x 40 square lattice of unit spacing (l0 = 1) scaled by ``scale`` in both directions,
+    so its volume per particle is ``scale^2``; all material, ids 1000 + row."""
+    i, j = np.meshgrid(np.arange(40.0), np.arange(40.0), indexing="ij")
+    x = np.stack([i.ravel(), j.ravel()], axis=1)
+    x = x + np.random.default_rng(5).uniform(-jitter, jitter, x.shape)
+    return {"x": x * scale, "kind": np.full(len(x), MATERIAL), "id": 1000 + np.arange(len(x))}
+
+
+def _watched(arrays, frames=6):
+    watch = BulkVolumeWatch(lattice_constants(2, 1.0), end_time=0.5)
+    series = {}
+    for k in range(frames):
+        watch.sample(series, 0.1 * k, arrays)
+    return watch.report(series, arrays, arrays["id"])
+
+
+def test_a_compacted_bulk_is_reported_with_its_bound_and_tightest_particles():
+    """Scaled by 0.99 the lattice holds 0.9801 l0^2 per particle: -2 %, twice the bound. The
+    interior's mean share is within the one-frame scatter of the auditor's noise model (0.1 % over
+    the thousand-odd interior particles: the square lattice's cocircular points are cut into
+    triangles that give its points unequal shares)."""
+    arrays = _bulk_arrays(0.99)
+    bulk, warning = _watched(arrays)
+    assert bulk["judged"] and bulk["drift"] == pytest.approx(0.99 ** 2 - 1.0, abs=1e-3)
+    assert warning is not None and warning["check"] == "volume"
+    assert "compacted" in warning["detail"] and "0.01" in warning["limit"]
+    ids = warning["particle_ids"]
+    assert len(ids) == 10 and set(ids) <= set(arrays["id"].tolist())
+
+
+@pytest.mark.parametrize("scale, jitter", [(1.0, 0.0), (1.0, 0.2), (0.997, 0.1)])
+def test_a_bulk_within_the_bound_is_not_reported(scale, jitter):
+    """At its volume (square, or jittered by 0.2 l0: the same volume per particle, n moved), or
+    0.6 % compressed, within the 1 % bound."""
+    bulk, warning = _watched(_bulk_arrays(scale, jitter))
+    assert warning is None and abs(bulk["drift"]) < VOLUME_TOL
+
+
+def _audit(checks):
+    return Audit(not checks, 10, [{"check": c, "time": 1.0, "detail": "x"} for c in checks])
+
+
+@pytest.mark.parametrize("exit_code, checks, warned, verdict", [
+    (0, [], False, "stable"),
+    (0, ["volume"], True, "flagged"),
+    (0, ["volume"], False, "silent"),      # the engine said nothing: silent
+    (0, ["volume", "leak"], True, "silent"),  # a leak beside it is not what the engine reported
+    (3, ["volume"], True, "silent"),       # stopped, and a written frame fails: caught late
+    (3, [], False, "detected"),
+])
+def test_the_map_calls_only_a_reported_volume_drift_flagged(exit_code, checks, warned, verdict):
+    cell = Cell("cargo_dump", "friction", "0.1", {})
+    cell.exit_code = exit_code
+    summary = {"warnings": [{"check": "volume", "detail": "the bulk is compacted"}] if warned else []}
+    assert classify(cell, summary, _audit(checks)).verdict == verdict

@@ -118,7 +118,8 @@ def judge(run_dir: Path, settle: float, kind: str) -> dict:
                    angle_end_deg=m1["angle_mean_deg"], pile_grains=int(len(ids)))
     a = audit_run(run_dir)
     (v0, n0_dev), (v1, n1_dev) = volume(s, first[1], first[5]), volume(s, last[1], last[5])
-    res.update(p99_speed_max=max(p99), p99_speed_end=p99[-1], speed_max=max(vmax),
+    res.update(p99_speed_max=max(p99), p99_speed_start=p99[0], p99_speed_end=p99[-1],
+               at_rest_at_start=bool(p99[0] < limit), speed_max=max(vmax),
                share_of_frames_at_rest=float(np.mean([p < limit for p in p99])),
                leaked=[f for f in a.failures if f["check"] == "leak"], audit_passed=a.passed,
                particles_start=int(len(first[4])), particles_end=int(len(last[4])),
@@ -134,13 +135,19 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="benchmarks/results/long_rest")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--cases", default="pile,column,column_ds0")
+    # the pile must be at rest when its rest begins: with the session-25 code the coarse dump's
+    # pile is still settling at 4 s (99th-percentile speed 11.3 mm/s against the 3.1 mm/s bound,
+    # 4.3 at 6 s) and first under the bound at 8 s; judged from 4 s its 60 s "rest" measured the
+    # end of its settling (5.2 mm of profile change, most of it before 9 s)
+    ap.add_argument("--settle-pile", type=float, default=10.0,
+                    help="simulated seconds the cargo dump settles before its rest")
     ap.add_argument("--judge-only", action="store_true",
                     help="judge the case folders already under --out, run nothing")
     args = ap.parse_args(argv)
     wanted = set(args.cases.split(","))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    settle_water, settle_pile = 1.0, 4.0
+    settle_water, settle_pile = 1.0, args.settle_pile
     water = ["--set", "l0=0.01", "--set", f"settle_time={settle_water}",
              "--set", f"end_time={settle_water + args.rest}", "--set", "frame_dt=1", "--overwrite"]
 

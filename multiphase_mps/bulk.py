@@ -140,17 +140,17 @@ INTERIOR_REACH = 3.0
 class FrameVolume:
     """One frame's bulk: ``volume`` (interior volume per particle / l0^dim - 1, NaN without a
     bulk), ``n_ratio`` (interior mean n / n0 - 1, NaN without a bulk), ``count`` (interior
-    particles) and ``tightest`` (indices into the material rows of the interior particles with
-    the smallest Delaunay share, smallest first)."""
+    particles) and ``by_share`` (indices into the material rows of the interior particles, by
+    their Delaunay share, smallest first; empty without a bulk)."""
 
     volume: float
     n_ratio: float
     count: int
-    tightest: np.ndarray
+    by_share: np.ndarray
 
 
 def frame_volume(x: np.ndarray, walls: np.ndarray, re: float, n0: float, count0: float | None,
-                 l0: float, tightest: int = 10) -> FrameVolume:
+                 l0: float) -> FrameVolume:
     """The bulk of one frame: material positions ``x`` and wall (and dummy) positions ``walls``,
     both (N, dim) [m]; the lattice's ``re``, ``n0`` and interior neighbour count ``count0``."""
     n, count = number_density(x, walls, re, with_count=True)
@@ -160,7 +160,7 @@ def frame_volume(x: np.ndarray, walls: np.ndarray, re: float, n0: float, count0:
         return FrameVolume(float("nan"), float("nan"), k, np.zeros(0, np.int64))
     share = dual_volume(np.concatenate([x, walls]))[: len(x)]
     rows = np.flatnonzero(inner)
-    order = rows[np.argsort(share[rows], kind="stable")[:tightest]]
+    order = rows[np.argsort(share[rows], kind="stable")]
     return FrameVolume(float(np.mean(share[inner]) / l0 ** x.shape[1] - 1.0),
                        float(np.mean(n[inner]) / n0 - 1.0), k, order)
 
@@ -194,6 +194,8 @@ class BulkVolumeWatch:
 
     #: the progress series (time, value) the watch keeps
     SERIES = ("_bulk_volume", "_bulk_count")
+    #: particles a warning names
+    NAMED = 10
 
     def __init__(self, lattice, end_time: float, tol: float = VOLUME_TOL):
         self.lattice = lattice
@@ -240,15 +242,21 @@ class BulkVolumeWatch:
         if not drift_beyond(drift, se, judged, self.tol):
             return out, None
         fv = self.measure(arrays)
-        kind = "compacted" if drift < 0 else "dilated"
+        if drift < 0:
+            named = fv.by_share[:self.NAMED]
+            why = ("the PPE holds n = n0, which a sheared or chained packing reaches only "
+                   "compressed (docs/stability.md); the ids are the interior particles packed "
+                   "tightest in the last frame")
+        else:
+            named = fv.by_share[::-1][:self.NAMED]
+            why = ("the interior holds less material than its lattice did; the ids are the "
+                   "interior particles packed loosest in the last frame")
         warning = {"check": "volume", "time": float(times[-1]),
-                   "particle_ids": [int(i) for i in ids[fv.tightest]],
+                   "particle_ids": [int(i) for i in ids[named]],
                    "limit": f"|interior volume per particle / l0^dim - 1| <= {self.tol:g} "
                             "(method.md section 5)",
-                   "detail": f"the bulk is {kind}: interior volume per particle / l0^dim - 1 = "
-                             f"{drift:+.4f} +- {se:.4f} over {k} frames of the second half, at "
-                             "n / n0 - 1 = "
-                             f"{fv.n_ratio:+.4f}; the PPE holds n = n0, which a sheared or chained "
-                             "packing reaches only compressed (docs/stability.md); the ids are "
-                             "the interior particles packed tightest in the last frame"}
+                   "detail": f"the bulk is {'compacted' if drift < 0 else 'dilated'}: interior "
+                             f"volume per particle / l0^dim - 1 = {drift:+.4f} +- {se:.4f} over "
+                             f"{k} frames of the second half, at n / n0 - 1 = {fv.n_ratio:+.4f} "
+                             f"in the last; {why}"}
         return out, warning

@@ -67,6 +67,25 @@ def test_a_compacted_bulk_is_reported_with_its_bound_and_tightest_particles():
     assert len(ids) == 10 and set(ids) <= set(arrays["id"].tolist())
 
 
+def test_a_dilated_bulk_is_reported_with_its_loosest_particles():
+    """Scaled by 1.01: +2 % of volume per particle; jittered by 0.1 l0, so the shares differ.
+    The six frames are one arrangement, so the drift carries one frame's scatter: within three
+    of the noise model's (0.11 % each at the 1,100-odd interior particles)."""
+    from multiphase_mps.bulk import frame_volume_scatter
+
+    arrays = _bulk_arrays(1.01, jitter=0.1)
+    bulk, warning = _watched(arrays)
+    assert bulk["drift"] == pytest.approx(1.01 ** 2 - 1.0, abs=3 * frame_volume_scatter(1100))
+    assert warning is not None and "dilated" in warning["detail"] and "loosest" in warning["detail"]
+    from multiphase_mps.bulk import dual_volume
+
+    share = dual_volume(arrays["x"])
+    named = warning["particle_ids"]
+    rows = [int(i) - 1000 for i in named]
+    # the named ones are the interior's largest shares, largest first
+    assert share[rows[0]] >= share[rows[-1]] and share[rows[-1]] > np.median(share)
+
+
 @pytest.mark.parametrize("scale, jitter", [(1.0, 0.0), (1.0, 0.2), (0.997, 0.1)])
 def test_a_bulk_within_the_bound_is_not_reported(scale, jitter):
     """At its volume (square, or jittered by 0.2 l0: the same volume per particle, n moved), or

@@ -41,9 +41,11 @@ def number_density(x: np.ndarray, others: np.ndarray, re: float,
     return n[: len(x)], count[: len(x)]
 
 
-def dual_volume(points: np.ndarray) -> np.ndarray:
+def dual_volume(points: np.ndarray, rows: np.ndarray | None = None):
     """Each point's share [m^dim] of the Delaunay triangulation of ``points`` (rows: 2D or 3D):
-    every simplex's volume split equally among its dim + 1 vertices.
+    every simplex's volume split equally among its dim + 1 vertices. With ``rows`` (indices into
+    ``points``), also the largest circumradius [m] of the simplices that have a vertex among
+    them: ``(share, radius)``.
 
     The shares sum to the triangulated volume, so the mean share over a bulk (points whose
     simplices all lie inside the material) is its volume per particle whatever the arrangement:
@@ -58,12 +60,24 @@ def dual_volume(points: np.ndarray) -> np.ndarray:
     dim = points.shape[1]
     share = np.zeros(len(points))
     if len(points) < dim + 2:
-        return share
+        return share if rows is None else (share, 0.0)
     simplices = Delaunay(points).simplices
-    edges = points[simplices[:, 1:]] - points[simplices[:, :1]]
+    vertices = points[simplices]
+    edges = vertices[:, 1:] - vertices[:, :1]
     vol = np.abs(np.linalg.det(edges)) / factorial(dim)
-    np.add.at(share, simplices.ravel(), np.repeat(vol / (dim + 1), dim + 1))
-    return share
+    share = np.bincount(simplices.ravel(), np.repeat(vol / (dim + 1), dim + 1), len(points))
+    if rows is None:
+        return share
+    mark = np.zeros(len(points), bool)
+    mark[rows] = True
+    touch = mark[simplices].any(axis=1) & (vol > 0.0)
+    if not touch.any():
+        return share, 0.0
+    # the circumcentre c of a simplex: 2 (P_k - P_0) . c = |P_k|^2 - |P_0|^2, k = 1 .. dim
+    v = vertices[touch]
+    rhs = np.sum(v[:, 1:] ** 2, axis=2) - np.sum(v[:, :1] ** 2, axis=2)
+    centre = np.linalg.solve(2.0 * edges[touch], rhs[..., None])[..., 0]
+    return share, float(np.sqrt(np.max(np.sum((centre - v[:, 0]) ** 2, axis=1))))
 
 
 #: frames the volume drift needs at least to be judged
@@ -134,6 +148,8 @@ def interior(x: np.ndarray, n: np.ndarray, n0: float, reach: float, beta: float 
 BULK_SHARE = 0.1
 #: the interior: farther than this many l0 from any surface particle
 INTERIOR_REACH = 3.0
+#: wall particles within this many l0 of a material particle are triangulated with it
+NEAR_WALLS = 3.0
 
 
 @dataclass
@@ -153,13 +169,29 @@ def frame_volume(x: np.ndarray, walls: np.ndarray, re: float, n0: float, count0:
                  l0: float) -> FrameVolume:
     """The bulk of one frame: material positions ``x`` and wall (and dummy) positions ``walls``,
     both (N, dim) [m]; the lattice's ``re``, ``n0`` and interior neighbour count ``count0``."""
-    n, count = number_density(x, walls, re, with_count=True)
+    near = walls
+    if len(walls) and len(x):
+        # wall and dummy particles farther than NEAR_WALLS l0 from every material particle take
+        # no part in n (re = 2.1 l0) and, unless an interior simplex is wider than checked
+        # below, none in the interior's shares: out of the triangulation (half its cost in 3D,
+        # where the dummies are most of the points)
+        from scipy.spatial import cKDTree
+
+        d, _ = cKDTree(x).query(walls, distance_upper_bound=NEAR_WALLS * l0)
+        near = walls[np.isfinite(d)]
+    n, count = number_density(x, near, re, with_count=True)
     inner = interior(x, n, n0, INTERIOR_REACH * l0, count=count, count0=count0)
     k = int(inner.sum())
     if k == 0 or k < BULK_SHARE * len(x):
         return FrameVolume(float("nan"), float("nan"), k, np.zeros(0, np.int64))
-    share = dual_volume(np.concatenate([x, walls]))[: len(x)]
     rows = np.flatnonzero(inner)
+    share, radius = dual_volume(np.concatenate([x, near]), rows)
+    # a left-out particle lies farther than NEAR_WALLS l0 from every interior particle, so it can
+    # fall inside the circumsphere of an interior simplex only if that sphere's diameter is
+    # larger: then triangulate everything, as before
+    if len(near) < len(walls) and 2.0 * radius >= NEAR_WALLS * l0:
+        share = dual_volume(np.concatenate([x, walls]))
+    share = share[: len(x)]
     order = rows[np.argsort(share[rows], kind="stable")]
     return FrameVolume(float(np.mean(share[inner]) / l0 ** x.shape[1] - 1.0),
                        float(np.mean(n[inner]) / n0 - 1.0), k, order)

@@ -111,3 +111,31 @@ def test_the_map_calls_only_a_reported_volume_drift_flagged(exit_code, checks, w
     cell.exit_code = exit_code
     summary = {"warnings": [{"check": "volume", "detail": "the bulk is compacted"}] if warned else []}
     assert classify(cell, summary, _audit(checks)).verdict == verdict
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_walls_far_from_the_material_are_left_out_without_changing_the_volume(dim):
+    """A jittered block of material in a box of three wall layers that reach far above it: the
+    triangulation leaves out the wall particles more than 3 l0 from the material (most of the
+    box), and the interior's volume and n / n0 are those of triangulating everything."""
+    from multiphase_mps.bulk import frame_volume, interior, interior_volume, number_density
+
+    side = 20 if dim == 2 else 10
+    axes = np.meshgrid(*[np.arange(-3.0, side + 3.0)] * (dim - 1), np.arange(-3.0, 3.0 * side),
+                       indexing="ij")
+    box = np.stack([a.ravel() for a in axes], axis=1)
+    inside = np.all((box[:, :-1] >= 0) & (box[:, :-1] < side), axis=1) & (box[:, -1] >= 0)
+    walls = box[~inside]
+    block = np.stack([a.ravel() for a in np.meshgrid(*[np.arange(float(side))] * dim, indexing="ij")], 1)
+    x = block + np.random.default_rng(7).uniform(-0.15, 0.15, block.shape)
+    lat = lattice_constants(dim, 1.0)
+    from scipy.spatial import cKDTree
+
+    near = np.isfinite(cKDTree(x).query(walls, distance_upper_bound=3.0)[0])
+    assert near.sum() < 0.5 * len(walls)  # most of the box is left out
+    fv = frame_volume(x, walls, lat.re, lat.n0, lat.neighbor_count0, 1.0)
+    n, count = number_density(x, walls, lat.re, with_count=True)
+    inner = interior(x, n, lat.n0, 3.0, count=count, count0=lat.neighbor_count0)
+    assert fv.count == inner.sum() > 0.1 * len(x)
+    assert fv.volume == pytest.approx(interior_volume(x, walls, inner, 1.0), abs=1e-12)
+    assert fv.n_ratio == pytest.approx(np.mean(n[inner]) / lat.n0 - 1.0, abs=1e-12)

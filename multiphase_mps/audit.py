@@ -21,8 +21,9 @@ object, no kernel) and judges every frame:
   from l0^dim. A frame is measured when its interior holds at least a tenth of the material (a
   flow in motion has no bulk). The drift is the mean over the measured frames of the second half
   of the run (:func:`volume_drift`), not one frame's value: one frame's estimate scatters by
-  about ``0.2 N^-3/4`` over an interior of N particles in a disordered bulk (0.5 to 0.7 % at
-  N = 100, 0.9 to 1.2 % at 50, measured on jittered lattices; ``tests/engine/test_audit.py``),
+  about ``0.2 N^-3/4`` over an interior of N particles in a disordered 2D bulk (0.5 to 0.7 % at
+  N = 100, 0.9 to 1.2 % at 50, measured on jittered lattices; ``tests/engine/test_audit.py``;
+  in 3D ``0.3 N^-2/3``, :func:`frame_volume_scatter`),
   which is the size of the bound itself for the hundred-odd interior particles of a coarse dam
   break after its surge. The mean is judged where its standard error (the larger of the frames'
   own scatter and that model's, over the square root of the frames) is at most a third of the
@@ -170,7 +171,7 @@ def audit_run(run_dir: Path, leak_depth: float = 0.25, energy_tol: float = 0.02,
             res.n_ratio_max = float(np.nanmax(np.abs(n_ratios)))
         else:
             res.volume_max = res.n_ratio_max = float("nan")
-        drift, se, k, judged = volume_drift(times, volumes, counts, volume_tol)
+        drift, se, k, judged = volume_drift(times, volumes, counts, volume_tol, dim)
         res.volume_drift, res.volume_drift_se, res.volume_frames, res.volume_judged = drift, se, k, judged
         # unjudged (too few frames, or too small an interior): fails only when clearly past it
         beyond = drift_beyond(drift, se, judged, volume_tol)

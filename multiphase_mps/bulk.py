@@ -12,8 +12,8 @@ whatever the arrangement. The bound is method.md section 5's: the interior's vol
 less than 1 %.
 
 The interior is the material farther than 3 l0 from any surface particle (:func:`interior`); one
-frame's estimate scatters by about ``0.22 N^-3/4`` over N interior particles
-(:func:`frame_volume_scatter`), so the drift is judged on the mean of the frames of the run's
+frame's estimate scatters by about ``0.22 N^-3/4`` over N interior particles in 2D and
+``0.30 N^-2/3`` in 3D (:func:`frame_volume_scatter`), so the drift is judged on the mean of the frames of the run's
 second half (:func:`volume_drift`).
 """
 from __future__ import annotations
@@ -84,16 +84,23 @@ def dual_volume(points: np.ndarray, rows: np.ndarray | None = None):
 DRIFT_MIN_FRAMES = 3
 
 
-def frame_volume_scatter(count: float) -> float:
+def frame_volume_scatter(count: float, dim: int = 2) -> float:
     """Scatter (standard deviation) of one frame's interior volume estimate over ``count``
-    particles of a disordered bulk: ``0.22 count^-3/4``, the upper end of what was measured on
-    lattices jittered by 0.1 and 0.2 l0 (0.16 and 0.22 count^-3/4: 0.52 and 0.69 % at 100
-    particles; ``tests/engine/test_audit.py``). A region's shares sum to its area, so only its
-    rim, about ``count^1/2`` particles, scatters: hence the power -3/4 rather than -1/2."""
-    return 0.22 * max(float(count), 1.0) ** -0.75
+    particles of a disordered bulk, the upper end of what was measured on lattices jittered by
+    0.1 and 0.2 l0 (regions of the lattice at exactly l0^dim per particle;
+    ``tests/engine/test_audit.py``). A region's shares sum to its volume, so only its rim
+    scatters, about ``count^((dim-1)/dim)`` particles: the scatter goes as
+    ``count^-((dim+1)/(2 dim))``.
+
+    - 2D: ``0.22 count^-3/4`` (measured 0.16 and 0.22 count^-3/4: 0.52 and 0.69 % at 100);
+    - 3D: ``0.30 count^-2/3`` (measured 0.21 and 0.25 to 0.29 count^-2/3 from 100 to 3,000
+      particles: 0.95 and 1.28 % at 100, 0.20 and 0.28 % at 1,000; session 25). A 3D interior of
+      a few hundred particles scatters by about 0.4 %, twice what the 2D law gives."""
+    n = max(float(count), 1.0)
+    return 0.30 * n ** (-2.0 / 3.0) if dim == 3 else 0.22 * n ** -0.75
 
 
-def volume_drift(times, volumes, counts, tol: float) -> tuple[float, float, int, bool]:
+def volume_drift(times, volumes, counts, tol: float, dim: int = 2) -> tuple[float, float, int, bool]:
     """(mean, standard error, frames, judged) of the measured ``volumes`` (NaN: no bulk; over
     ``counts`` interior particles) at ``times`` in the second half of the run
     (``t >= t_last / 2``). The standard error is the larger of the frames' own scatter and
@@ -111,7 +118,7 @@ def volume_drift(times, volumes, counts, tol: float) -> tuple[float, float, int,
         return float("nan"), float("nan"), 0, False
     mean = float(np.mean(v))
     own = float(np.std(v, ddof=1)) if k > 1 else 0.0
-    se = max(own, frame_volume_scatter(float(np.mean(c)))) / np.sqrt(k)
+    se = max(own, frame_volume_scatter(float(np.mean(c)), dim)) / np.sqrt(k)
     return mean, se, k, bool(k >= DRIFT_MIN_FRAMES and se <= tol / 3.0)
 
 
@@ -263,7 +270,7 @@ class BulkVolumeWatch:
         counts = series.get(self.SERIES[1], ([], []))[1]
         if not times:
             return {"frames": 0}, None
-        drift, se, k, judged = volume_drift(times, volumes, counts, self.tol)
+        drift, se, k, judged = volume_drift(times, volumes, counts, self.tol, self.lattice.dim)
         finite = np.isfinite(np.asarray(volumes, float))
         out = {"drift": drift, "drift_se": se, "frames_judged": k, "judged": judged,
                "frames": len(times), "last": float(volumes[-1]), "bound": self.tol,

@@ -126,6 +126,30 @@ def test_one_frame_volume_estimate_scatters_as_the_noise_model_says():
     assert measured <= model < 1.5 * measured
 
 
+def test_one_frame_volume_estimate_scatters_as_the_3d_noise_model_says():
+    """The same in 3D: balls of about 300 particles of a cubic lattice jittered by 0.2 l0
+    scatter by about 0.6 % (a rim of N^2/3 particles, against the 2D rim's N^1/2: the 2D law
+    would give 0.31 %); the 3D model (0.30 N^-2/3) must not be below it, nor far above."""
+    from multiphase_mps.audit import dual_volume, frame_volume_scatter
+
+    rng = np.random.default_rng(1)
+    g = _square(3, 28)
+    x = g + rng.uniform(-0.2, 0.2, g.shape)
+    share = dual_volume(x)
+    R = (3 * 300 / (4 * np.pi)) ** (1 / 3)
+    means, counts = [], []
+    for _ in range(300):
+        c = rng.uniform(4 + R, 23 - R, 3)
+        sel = np.linalg.norm(x - c, axis=1) < R
+        means.append(share[sel].mean() - 1.0)
+        counts.append(sel.sum())
+    measured = float(np.std(means))
+    model = frame_volume_scatter(float(np.mean(counts)), dim=3)
+    assert 0.004 < measured < 0.009
+    assert frame_volume_scatter(float(np.mean(counts)), dim=2) < 0.6 * measured
+    assert measured <= model < 1.5 * measured
+
+
 def test_a_particle_thrown_over_the_walls_is_not_a_leak(clean_run, tmp_path):
     def thrown(mesh):
         pts = mesh.points.copy()

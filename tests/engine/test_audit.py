@@ -103,25 +103,34 @@ def test_one_frame_within_the_estimate_scatter_is_not_a_drift(clean_run, tmp_pat
     assert a.passed, a.failures
 
 
+def _region_scatter(dim: int, side: int, count: int, margin: float) -> tuple[float, float]:
+    """(standard deviation of the mean Delaunay share less 1, mean particle count) over 300
+    balls of about ``count`` particles of a ``side``^dim lattice jittered by 0.2 l0 (unit
+    volume per particle), their centres ``margin`` l0 or more inside it."""
+    from multiphase_mps.audit import dual_volume
+
+    rng = np.random.default_rng(1)
+    g = _square(dim, side)
+    x = g + rng.uniform(-0.2, 0.2, g.shape)
+    share = dual_volume(x)
+    R = (count / np.pi) ** 0.5 if dim == 2 else (3 * count / (4 * np.pi)) ** (1 / 3)
+    means, counts = [], []
+    for _ in range(300):
+        c = rng.uniform(margin + R, side - 1 - margin - R, dim)
+        sel = np.linalg.norm(x - c, axis=1) < R
+        means.append(share[sel].mean() - 1.0)
+        counts.append(sel.sum())
+    return float(np.std(means)), float(np.mean(counts))
+
+
 def test_one_frame_volume_estimate_scatters_as_the_noise_model_says():
     """Regions of about 100 particles of a lattice jittered by 0.2 l0 (a disordered bulk at
     exactly l0^2 per particle): their mean Delaunay share scatters by 0.5 to 0.7 %; the
     auditor's model (0.22 N^-3/4) must not be below what is measured, nor far above it."""
-    from multiphase_mps.audit import dual_volume, frame_volume_scatter
+    from multiphase_mps.audit import frame_volume_scatter
 
-    rng = np.random.default_rng(1)
-    g = _square(2, 60)
-    x = g + rng.uniform(-0.2, 0.2, g.shape)
-    share = dual_volume(x)
-    R = np.sqrt(100 / np.pi)
-    means, counts = [], []
-    for _ in range(300):
-        c = rng.uniform(8 + R, 51 - R, 2)
-        sel = np.linalg.norm(x - c, axis=1) < R
-        means.append(share[sel].mean() - 1.0)
-        counts.append(sel.sum())
-    measured = float(np.std(means))
-    model = frame_volume_scatter(float(np.mean(counts)))
+    measured, count = _region_scatter(2, 60, 100, 8.0)
+    model = frame_volume_scatter(count)
     assert 0.004 < measured < 0.009
     assert measured <= model < 1.5 * measured
 
@@ -130,24 +139,12 @@ def test_one_frame_volume_estimate_scatters_as_the_3d_noise_model_says():
     """The same in 3D: balls of about 300 particles of a cubic lattice jittered by 0.2 l0
     scatter by about 0.6 % (a rim of N^2/3 particles, against the 2D rim's N^1/2: the 2D law
     would give 0.31 %); the 3D model (0.30 N^-2/3) must not be below it, nor far above."""
-    from multiphase_mps.audit import dual_volume, frame_volume_scatter
+    from multiphase_mps.audit import frame_volume_scatter
 
-    rng = np.random.default_rng(1)
-    g = _square(3, 28)
-    x = g + rng.uniform(-0.2, 0.2, g.shape)
-    share = dual_volume(x)
-    R = (3 * 300 / (4 * np.pi)) ** (1 / 3)
-    means, counts = [], []
-    for _ in range(300):
-        c = rng.uniform(4 + R, 23 - R, 3)
-        sel = np.linalg.norm(x - c, axis=1) < R
-        means.append(share[sel].mean() - 1.0)
-        counts.append(sel.sum())
-    measured = float(np.std(means))
-    model = frame_volume_scatter(float(np.mean(counts)), dim=3)
+    measured, count = _region_scatter(3, 28, 300, 4.0)
     assert 0.004 < measured < 0.009
-    assert frame_volume_scatter(float(np.mean(counts)), dim=2) < 0.6 * measured
-    assert measured <= model < 1.5 * measured
+    assert frame_volume_scatter(count, dim=2) < 0.6 * measured
+    assert measured <= frame_volume_scatter(count, dim=3) < 1.5 * measured
 
 
 def test_a_particle_thrown_over_the_walls_is_not_a_leak(clean_run, tmp_path):

@@ -13,8 +13,8 @@ less than 1 %.
 
 The interior is the material farther than 3 l0 from any surface particle (:func:`interior`); one
 frame's estimate scatters by about ``0.22 N^-3/4`` over N interior particles in 2D and
-``0.30 N^-2/3`` in 3D (:func:`frame_volume_scatter`), so the drift is judged on the mean of the frames of the run's
-second half (:func:`volume_drift`).
+``0.30 N^-2/3`` in 3D (:func:`frame_volume_scatter`), so the drift is judged on the mean of the
+frames of the run's second half (:func:`volume_drift`).
 """
 from __future__ import annotations
 
@@ -76,7 +76,10 @@ def dual_volume(points: np.ndarray, rows: np.ndarray | None = None):
     # the circumcentre c of a simplex: 2 (P_k - P_0) . c = |P_k|^2 - |P_0|^2, k = 1 .. dim
     v = vertices[touch]
     rhs = np.sum(v[:, 1:] ** 2, axis=2) - np.sum(v[:, :1] ** 2, axis=2)
-    centre = np.linalg.solve(2.0 * edges[touch], rhs[..., None])[..., 0]
+    try:
+        centre = np.linalg.solve(2.0 * edges[touch], rhs[..., None])[..., 0]
+    except np.linalg.LinAlgError:  # a simplex flat to round-off: unbounded, as far as anyone knows
+        return share, float("inf")
     return share, float(np.sqrt(np.max(np.sum((centre - v[:, 0]) ** 2, axis=1))))
 
 

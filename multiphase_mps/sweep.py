@@ -20,8 +20,10 @@ unstable, 130 interrupted; 1 for any other exception), ``action`` (``run``, ``re
 ``resumed``, ``skipped``), ``error`` (``FIELD: MESSAGE`` of bad input, the exception, or the
 blow-up diagnostic), ``wall_time_s`` (the run's wall seconds with compilation, from its
 summary; for a run that failed before writing one, the seconds until it failed), ``steps``,
-``simulated_time``, ``worker`` and ``numba_threads`` (where and with how many threads it ran),
-and ``metrics.KEY.SUBKEY``: every scalar of the summary's ``metrics``, flattened (lists such as
+``simulated_time``, ``warnings`` (the checks the run warned about without stopping, such as
+``volume``; empty when none) and ``bulk_volume_drift`` (``summary.json`` → ``bulk_volume``),
+``worker`` and ``numba_threads`` (where and with how many threads it ran), and
+``metrics.KEY.SUBKEY``: every scalar of the summary's ``metrics``, flattened (lists such as
 profiles and time series stay in the run's ``summary.json``).
 
 Re-running a sweep into the same folder continues it:
@@ -218,9 +220,14 @@ def summary_row(summary: dict) -> dict:
     if diag:
         error = (f"unstable at step {diag.get('step')}, t = {diag.get('time')} s: "
                  f"{diag.get('check')}: {diag.get('detail')}")
+    bulk = summary.get("bulk_volume") or {}
     return {"status": summary.get("status"), "exit_code": summary.get("exit_code"), "error": error,
             "wall_time_s": summary.get("wall_time", 0.0) + summary.get("compile_time", 0.0),
             "steps": summary.get("steps"), "simulated_time": summary.get("simulated_time"),
+            # what the run reported without stopping (its checks, e.g. "volume"), and the bulk's
+            # volume drift it is judged on (summary.json → warnings, bulk_volume)
+            "warnings": " ".join(w.get("check", "") for w in summary.get("warnings") or []),
+            "bulk_volume_drift": bulk.get("drift"),
             **flatten_metrics(summary.get("metrics") or {})}
 
 

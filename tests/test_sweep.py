@@ -48,6 +48,9 @@ def _assert_row_is_its_summary(row, run_dir, values):
     assert {k: row[k] for k in metrics} == metrics
     assert row["steps"] == s["steps"] and row["simulated_time"] == pytest.approx(0.04)
     assert row["wall_time_s"] == pytest.approx(s["wall_time"] + s["compile_time"])
+    # what the run reported without stopping, and the bulk's drift (None: no bulk measured)
+    assert row["warnings"] == " ".join(w["check"] for w in s["warnings"])
+    assert row["bulk_volume_drift"] == s["bulk_volume"].get("drift")
 
 
 @pytest.fixture(scope="module")
@@ -246,3 +249,19 @@ def test_a_folder_that_is_not_this_sweep_is_refused(tmp_path, capsys):
         assert code == 2 and len(err) == 1 and err[0].startswith("error: --out: ") and words in err[0]
     assert sorted(p.name for p in other.iterdir()) == ["notes.txt"]
     assert sorted(p.name for p in earlier.iterdir()) == [TABLE_JSON]
+
+
+def test_a_run_that_warned_says_so_in_its_row():
+    """A summary with the engine's volume warning (the compacted bulk of a granular run): the
+    row names the check and carries the drift, so a sweep over friction shows which runs
+    compacted without opening each summary."""
+    from multiphase_mps.sweep import summary_row
+
+    s = {"status": "completed", "exit_code": 0, "wall_time": 1.0, "compile_time": 0.5, "steps": 10,
+         "simulated_time": 0.1, "metrics": {},
+         "bulk_volume": {"drift": -0.0182, "drift_se": 0.0008, "judged": True},
+         "warnings": [{"check": "volume", "time": 1.5, "particle_ids": [1], "limit": "x", "detail": "y"}]}
+    row = summary_row(s)
+    assert row["warnings"] == "volume" and row["bulk_volume_drift"] == -0.0182
+    quiet = summary_row({**s, "warnings": [], "bulk_volume": {"frames": 0}})
+    assert quiet["warnings"] == "" and quiet["bulk_volume_drift"] is None

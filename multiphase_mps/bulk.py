@@ -259,8 +259,15 @@ class BulkVolumeWatch:
                             lat.neighbor_count0, lat.l0)
 
     def sample(self, series: dict, time: float, arrays: dict) -> None:
-        """Measure the state ``arrays`` at ``time`` [s] into the progress ``series``."""
-        fv = self.measure(arrays)
+        """Measure the state ``arrays`` at ``time`` [s] into the progress ``series``. A frame the
+        triangulation cannot take (degenerate or non-finite points: qhull's error or the
+        tree's ValueError) is recorded as one without a bulk, never an error of the run."""
+        from scipy.spatial import QhullError
+
+        try:
+            fv = self.measure(arrays)
+        except (ValueError, QhullError):
+            fv = FrameVolume(float("nan"), float("nan"), 0, np.zeros(0, np.int64))
         for name, value in zip(self.SERIES, (fv.volume, float(fv.count))):
             t, v = series.setdefault(name, ([], []))
             t.append(float(time))

@@ -282,7 +282,8 @@ def _execute(mod, scenario, params, sim, out, writer, base, prog: Progress, fres
             writer.write(sim.state.arrays, sim.state.time, sim.state.next_frame)
             t1 = time.perf_counter()
             sim.timers.add("output", t1 - t0)
-            # the bulk's volume, a property of the frames (a run without output has none)
+            # the bulk's volume, a property of the frames (a run without output has none); a
+            # frame it cannot measure counts as one without a bulk
             if watch.due(sim.state.time):
                 watch.sample(probes, sim.state.time, sim.state.arrays)
                 sim.timers.add("bulk_volume", time.perf_counter() - t1)
@@ -378,8 +379,11 @@ def _execute(mod, scenario, params, sim, out, writer, base, prog: Progress, fres
                 frame()  # the end time always has a frame
             sim.state.save(out / "state.npz")
         checkpoint()  # the state a resume continues from (after a blow-up: the last good one)
-    res.bulk_volume, warning = watch.report(probes, sim.state.arrays, sim.state.arrays["id"][
-        sim.state.arrays["kind"] == MATERIAL])
+    try:
+        res.bulk_volume, warning = watch.report(probes, sim.state.arrays, sim.state.arrays["id"][
+            sim.state.arrays["kind"] == MATERIAL])
+    except Exception as exc:  # a measure must not lose the run (as postprocess below)
+        res.bulk_volume, warning = {"error": f"bulk volume failed: {exc!r}"}, None
     if warning is not None:
         res.warnings.append(warning)
         log(f"warning: {warning['check']}: {warning['detail']}; limit: {warning['limit']}; "

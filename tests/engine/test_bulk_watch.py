@@ -139,3 +139,20 @@ def test_walls_far_from_the_material_are_left_out_without_changing_the_volume(di
     assert fv.count == inner.sum() > 0.1 * len(x)
     assert fv.volume == pytest.approx(interior_volume(x, walls, inner, 1.0), abs=1e-12)
     assert fv.n_ratio == pytest.approx(np.mean(n[inner]) / lat.n0 - 1.0, abs=1e-12)
+
+
+def test_a_frame_that_cannot_be_triangulated_counts_as_one_without_a_bulk():
+    """Non-finite positions (a state the detection would stop: the neighbour tree refuses it),
+    or all points on one line (no interior at all): the watch records no bulk for that frame and
+    the run's report still comes out."""
+    watch = BulkVolumeWatch(lattice_constants(2, 1.0), end_time=0.5)
+    series = {}
+    bad = _bulk_arrays(1.0)
+    bad["x"][5] = np.nan
+    watch.sample(series, 0.3, bad)
+    line = {"x": np.stack([np.arange(50.0), np.zeros(50)], 1), "kind": np.zeros(50, int),
+            "id": np.arange(50)}
+    watch.sample(series, 0.4, line)
+    assert all(np.isnan(v) for v in series[BulkVolumeWatch.SERIES[0]][1])
+    bulk, warning = watch.report(series, _bulk_arrays(1.0), np.arange(1600))
+    assert warning is None and bulk["frames"] == 2 and bulk["frames_judged"] == 0

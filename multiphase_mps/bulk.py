@@ -231,7 +231,7 @@ class BulkVolumeWatch:
     the run's progress (:data:`SERIES`, which checkpoints carry across a resume), and at the end
     reports the drift in ``summary.json`` → ``bulk_volume`` with, past the bound, a warning in
     ``summary.json`` → ``warnings`` (check ``volume``: the drift, the bound, the interior particles
-    packed tightest) and on stderr. The frame auditor judges the same measure from the written
+    packed tightest) and in the run's log. The frame auditor judges the same measure from the written
     frames alone."""
 
     #: the progress series (time, value) the watch keeps

@@ -118,10 +118,11 @@ def stage_support(sets: dict[str, str], t_from: float = 0.2, t_to: float = 0.7) 
                 ("buoyancy_correction", "_predict", "collide", "_add_scaled", "_advance")}
 
     def buoyancy(*args):
+        acc = args[12]  # (dest, x, p, rho, kind, mat, minimum_of, surface, start, nbr, w, grad_coef, acc, period)
         rows.update(band())
-        note("acc_drag", args[-1])
+        note("acc_drag", acc)
         out = original["buoyancy_correction"](*args)
-        note("acc_buoyancy", args[-1])
+        note("acc_buoyancy", acc)
         return out
 
     def predict(dest, gravity, dt, acc, v, x):

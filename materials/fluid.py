@@ -134,6 +134,9 @@ class NewtonianFluid(MaterialModel):
     model = "fluid"
     kind = "fluid"
     description = "Newtonian fluid: viscosity (MPS Laplacian)"
+    #: its pair kernels take ``ctx.period`` (the surface tension's and the friction's; the
+    #: viscosity and the drag read only the neighbour list's weights)
+    periodic_ready = True
     parameters = (
         Parameter("density", 1000.0, "kg/m3", "mass density", lo=0.0, lo_open=True, hi=1e5),
         Parameter("kinematic_viscosity", 1e-6, "m2/s", "kinematic viscosity nu", lo=0.0, hi=10.0),
@@ -182,7 +185,7 @@ class NewtonianFluid(MaterialModel):
             coef = np.zeros(len(ctx.material_names) + 1)
             coef[ctx.material_index_of[name]] = per_volume
             surface_tension_potential(ctx.indices(name), ctx.x, ctx.mat, ctx.kind, nbr.start, nbr.j,
-                                      coef, ctx.lattice.l0, ctx.lattice.re, ctx.acc)
+                                      coef, ctx.lattice.l0, ctx.lattice.re, ctx.acc, ctx.period)
 
         return Term(key="fluid.surface_tension", stage=Stage.EXPLICIT, material=name, run=run,
                     sources=(name,), form=Form.PAIR, reads=("x",), writes=("acc",),

@@ -4,6 +4,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from multiphase_mps.periodic import nearest_image
+
 MATERIAL = 0
 DUMMY = 2
 
@@ -48,12 +50,13 @@ def potential_derivative(r, l0, re):
 
 
 @njit(cache=True, parallel=True)
-def surface_tension_potential(dest, x, mat, kind, start, nbr, coef, l0, re, acc):
+def surface_tension_potential(dest, x, mat, kind, start, nbr, coef, l0, re, acc, period=None):
     """acc_i -= coef[m_i] sum_j P'(r_ij) e_ij over material neighbours of i's own material.
 
     ``coef = C / (rho l0^d)`` [1/(m s^2) per m^2 of P'] turns the pair force ``-C P'(r) e_ij`` into
     an acceleration. The pair force is equal and opposite (same material, same mass), so momentum
-    is conserved exactly; only particles of one material attract each other.
+    is conserved exactly; only particles of one material attract each other. ``period``: per-axis
+    period of a periodic scene, or None (``multiphase_mps.periodic``).
     """
     dim = x.shape[1]
     for q in prange(dest.shape[0]):
@@ -66,10 +69,15 @@ def surface_tension_potential(dest, x, mat, kind, start, nbr, coef, l0, re, acc)
             r2 = 0.0
             for ax in range(dim):
                 d = x[j, ax] - x[i, ax]
+                if period is not None:
+                    d = nearest_image(d, period[ax])
                 r2 += d * d
             r = np.sqrt(r2)
             if r >= re or r == 0.0:
                 continue
             f = -c * potential_derivative(r, l0, re) / r
             for ax in range(dim):
-                acc[i, ax] += f * (x[j, ax] - x[i, ax])
+                d = x[j, ax] - x[i, ax]
+                if period is not None:
+                    d = nearest_image(d, period[ax])
+                acc[i, ax] += f * d

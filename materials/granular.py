@@ -173,6 +173,7 @@ import numpy as np
 from multiphase_mps.errors import InputError
 from multiphase_mps.material import MaterialModel, SceneInfo
 from multiphase_mps.params import Parameter
+from multiphase_mps.periodic import wrap
 from multiphase_mps.terms import FieldSpec, Form, Stage, Term
 
 from . import drag_kernels as dk
@@ -239,7 +240,7 @@ def _frame(g_hat: np.ndarray) -> np.ndarray:
 
 
 def accumulated_weight(x, kind, mat, is_granular_mat, weight_of_mat, start, nbr, gravity, l0, r_f, out,
-                       ambient_density=None, v=None, column="step"):
+                       ambient_density=None, v=None, column="step", period=None, origin=None):
     """Fill ``out`` with p_h [N/m^3] for grains and wall particles (0 elsewhere); paper Eq. 8.
 
     ``v`` [m/s]: the velocities, for the contact test of the column links
@@ -258,36 +259,64 @@ def accumulated_weight(x, kind, mat, is_granular_mat, weight_of_mat, start, nbr,
 
     ``ambient_density`` [kg/m^3] per particle (0 where no liquid is near): an immersed grain
     weighs ``(rho_j - rho_fluid) g`` (method.md section 3, buoyant weight).
+
+    ``period``, ``origin``: a periodic scene's per-axis period and domain corner
+    (:mod:`multiphase_mps.periodic`). The links then take each pair at its nearest image, a
+    column's height is summed link by link, and the window sums read the grains wrapped into the
+    domain together with their copies one period away, so that a column crossing a seam counts
+    the grains beyond it.
     """
     g = float(np.linalg.norm(gravity))
     g_hat = gravity / g
+    frame = _frame(g_hat)
+    if period is not None:
+        x_unwrapped, (x, _image) = x, wrap(x, origin, period)
     h = np.ascontiguousarray(-(x @ g_hat))
-    s = np.ascontiguousarray(x @ _frame(g_hat).T)
+    s = np.ascontiguousarray(x @ frame.T)
     is_grain = (kind == gk.MATERIAL) & is_granular_mat[mat]
     r_window = r_f * l0
     up = np.empty(x.shape[0], dtype=np.int64)
+    rise = np.empty(x.shape[0])
     if v is None:
         v = np.zeros_like(x)
     gk.column_links(h, s, x, v, kind, is_grain, start, nbr, r_window, COLUMN_GAP * l0,
-                    COLUMN_CONTACT_SPEED * np.sqrt(g * l0), up)
+                    COLUMN_CONTACT_SPEED * np.sqrt(g * l0), up, rise, g_hat, frame,
+                    None if period is None else period)
     query = np.flatnonzero(is_grain | (kind == gk.WALL))
-    top = np.array(h)  # heights of the column tops; only grains and walls are used
-    order = query[np.argsort(-h[query], kind="stable")]
-    gk.column_tops(h, up, order, top)
+    if period is None:
+        top = np.array(h)  # heights of the column tops; only grains and walls are used
+        order = query[np.argsort(-h[query], kind="stable")]
+        gk.column_tops(h, up, order, top)
+    else:
+        # the column's height above each particle, link by link: a wrapped height jumps by a
+        # period's projection at a seam, so neither the order by height nor a top's own height
+        # can be used
+        above = np.zeros(x.shape[0])
+        gk.column_heights(up, rise, above)
+        top = h + above
     src = np.flatnonzero(is_grain)
     w = weight_of_mat[mat[src]]
     if ambient_density is not None:
         w = w - g * ambient_density[src]
+    src_s, src_h = s[src], h[src]
+    if period is not None:  # every grain also one period away across each periodic axis
+        for ax in np.flatnonzero(period > 0.0):
+            shift = np.zeros(x.shape[1])
+            shift[ax] = period[ax]
+            ds, dh = frame @ shift, -(shift @ g_hat)
+            src_s = np.concatenate([src_s, src_s + ds, src_s - ds])
+            src_h = np.concatenate([src_h, src_h + dh, src_h - dh])
+            w = np.concatenate([w, w, w])
     vals = np.empty(query.shape[0])
     tent = column == "tent"
     half_width = l0 if tent else r_window
     top_q = top[query] + TENT_TOP_MARGIN * l0 if tent else top[query]
     if x.shape[1] == 2:
-        gk.window_sums_2d(np.ascontiguousarray(s[src, 0]), h[src], w, np.ascontiguousarray(s[query, 0]),
-                          h[query], top_q, half_width, vals, tent)
+        gk.window_sums_2d(np.ascontiguousarray(src_s[:, 0]), np.ascontiguousarray(src_h), w,
+                          np.ascontiguousarray(s[query, 0]), h[query], top_q, half_width, vals, tent)
     else:
-        gk.window_sums_3d(np.ascontiguousarray(s[src]), h[src], w, np.ascontiguousarray(s[query]),
-                          h[query], top_q, half_width, vals, tent)
+        gk.window_sums_3d(np.ascontiguousarray(src_s), np.ascontiguousarray(src_h), w,
+                          np.ascontiguousarray(s[query]), h[query], top_q, half_width, vals, tent)
     out[:] = 0.0
     out[query] = vals
 
@@ -298,6 +327,9 @@ class Granular(MaterialModel):
     model = "granular"
     kind = "granular"
     description = "fine grains: friction with accumulated weight (paper Eqs. 7-11), static friction"
+    #: its pair kernels take ``ctx.period`` (the surface tension's and the friction's; the
+    #: viscosity and the drag read only the neighbour list's weights)
+    periodic_ready = True
     parameters = (
         Parameter("density", 1000.0, "kg/m3", "mass density of the grain packing", lo=0.0,
                   lo_open=True, hi=1e5),
@@ -432,7 +464,7 @@ class Granular(MaterialModel):
                 ambient = surroundings["rho_fluid"]
             accumulated_weight(ctx.x, ctx.kind, ctx.mat, granular_mask(ctx), weight, nbr.start,
                                nbr.j, ctx.gravity, ctx.lattice.l0, r_f, ctx.accumulated_weight, ambient,
-                               v=ctx.v, column=column)
+                               v=ctx.v, column=column, period=ctx.period, origin=ctx.origin)
             if contact:
                 half = half_weights(len(ctx.x))
                 half[:] = 0.0
@@ -467,7 +499,8 @@ class Granular(MaterialModel):
             load = pressure_load(ctx) if by_pressure else ctx.accumulated_weight
             gk.friction_budget(pi, pj, npairs, ctx.x, ctx.rho, ctx.kind, ctx.mat, ctx.acc_last,
                                load, half, mu, wall_mu, k_bulk, k_wall, ctx.gravity / g,
-                               ctx.dt, normal, budget, ctx.arrays.get("wall_friction", NO_FACTORS))
+                               ctx.dt, normal, budget, ctx.arrays.get("wall_friction", NO_FACTORS),
+                               ctx.period)
             keys = np.empty(npairs, dtype=np.int64)
             sign = np.empty(npairs)
             gk.pair_keys(pi, pj, npairs, ctx.id, keys, sign)

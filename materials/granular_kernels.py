@@ -9,6 +9,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from multiphase_mps.periodic import nearest_image
+
 MATERIAL = 0
 WALL = 1
 DUMMY = 2
@@ -17,7 +19,8 @@ DUMMY = 2
 # ----------------------------------------------------------------------------- accumulated weight
 
 @njit(cache=True, parallel=True)
-def column_links(h, s, x, v, kind, is_grain, start, nbr, r_window, gap, contact_speed, up):
+def column_links(h, s, x, v, kind, is_grain, start, nbr, r_window, gap, contact_speed, up, rise,
+                 g_hat, frame, period=None):
     """``up[i]``: the nearest grain above particle i in its column, or -1.
 
     The column of i is the window ``|s_j - s_i| < r_window`` (both horizontal axes in 3D). The
@@ -28,11 +31,18 @@ def column_links(h, s, x, v, kind, is_grain, start, nbr, r_window, gap, contact_
     falling away from it: it is not a link candidate, so a stream falling onto a pile does not load
     it with everything above (``contact_speed <= 0``: no velocity test). Computed for grains and
     wall particles (walls carry the weight above them for the grain-wall pairs of Eq. 9); -1 for
-    the others.
+    the others. ``rise[i]``: the height of that grain above i [m] (0 without one).
+
+    ``h`` and ``s`` are the heights and horizontal coordinates; with ``period`` (a periodic
+    scene, :mod:`multiphase_mps.periodic`) a pair's are taken from its nearest-image separation
+    instead, through ``g_hat`` and the horizontal axes ``frame`` (rows), since a particle's own
+    ``h`` and ``s`` change by a period's projection when it crosses a seam.
     """
     ns = s.shape[1]
+    dim = x.shape[1]
     for i in prange(h.shape[0]):
         up[i] = -1
+        rise[i] = 0.0
         if not (is_grain[i] or kind[i] == WALL):
             continue
         best = gap
@@ -40,12 +50,23 @@ def column_links(h, s, x, v, kind, is_grain, start, nbr, r_window, gap, contact_
         block = gap
         for k in range(start[i], start[i + 1]):
             j = nbr[k]
-            dh = h[j] - h[i]
+            if period is None:
+                dh = h[j] - h[i]
+            else:
+                dh = 0.0
+                for a in range(dim):
+                    dh -= nearest_image(x[j, a] - x[i, a], period[a]) * g_hat[a]
             if dh <= 0.0:
                 continue
             inside = True
-            for a in range(ns):
-                if abs(s[j, a] - s[i, a]) >= r_window:
+            for c in range(ns):
+                if period is None:
+                    ds = s[j, c] - s[i, c]
+                else:
+                    ds = 0.0
+                    for a in range(dim):
+                        ds += nearest_image(x[j, a] - x[i, a], period[a]) * frame[c, a]
+                if abs(ds) >= r_window:
                     inside = False
             if not inside:
                 continue
@@ -55,6 +76,8 @@ def column_links(h, s, x, v, kind, is_grain, start, nbr, r_window, gap, contact_
                     r2 = 0.0
                     for a in range(x.shape[1]):
                         d = x[j, a] - x[i, a]
+                        if period is not None:
+                            d = nearest_image(d, period[a])
                         vn += (v[j, a] - v[i, a]) * d
                         r2 += d * d
                     if abs(vn) > contact_speed * np.sqrt(r2):
@@ -66,6 +89,35 @@ def column_links(h, s, x, v, kind, is_grain, start, nbr, r_window, gap, contact_
                 block = dh
         if best_j >= 0 and best < block:
             up[i] = best_j
+            rise[i] = best
+
+
+@njit(cache=True)
+def column_heights(up, rise, above):
+    """``above[i]``: the height [m] of the top of i's connected column above i itself, summed link
+    by link (``rise``: each link's height, :func:`column_links`), for a periodic scene, in which a
+    particle's wrapped height jumps at a seam. Each chain is walked up to a particle already done
+    and then filled on the way back, so every particle is visited a bounded number of times; a
+    chain that came back to itself around a period (no scene makes one: the links rise) is cut."""
+    n = up.shape[0]
+    state = np.zeros(n, dtype=np.int8)  # 0 to do, 1 on the current walk, 2 done
+    stack = np.empty(n, dtype=np.int64)
+    for i0 in range(n):
+        if state[i0] == 2:
+            continue
+        m = 0
+        k = i0
+        while k >= 0 and state[k] == 0:
+            state[k] = 1
+            stack[m] = k
+            m += 1
+            k = up[k]
+        while m > 0:
+            m -= 1
+            k = stack[m]
+            j = up[k]
+            above[k] = rise[k] + above[j] if (j >= 0 and state[j] == 2) else 0.0
+            state[k] = 2
 
 
 @njit(cache=True)
@@ -235,7 +287,7 @@ def friction_pairs(dest, kind, mat, is_granular_mat, start, nbr, pi, pj):
 
 @njit(cache=True, parallel=True)
 def friction_budget(pi, pj, npairs, x, rho, kind, mat, acc_last, p_h, own_half, mu, wall_mu, k_bulk,
-                    k_wall, g_hat, dt, normal, budget, wall_factor):
+                    k_wall, g_hat, dt, normal, budget, wall_factor, period=None):
     """Per pair: unit normal e_ij and the impulse budget dt |F_f,ij| [kg/(m^2 s)] of Eq. 11.
 
     ``|F_f,ij| = mu_ij [ |rho_j a_n,j - rho_i a_n,i| + p_s,ij sin(theta_ij) ] / K`` with
@@ -246,7 +298,8 @@ def friction_budget(pi, pj, npairs, x, rho, kind, mat, acc_last, p_h, own_half, 
     grain's own weight where its material counts the overburden at the contact, else 0, so that
     Eq. 9 as written is the sum plus zero), ``sin(theta_ij) = |e_ij . g_hat|`` and ``K`` 1
     (``paper``) or the neighbour factor (``coulomb``). ``wall_factor``: per particle, a factor on
-    ``wall_mu`` against that wall particle (a smooth wall: 0); empty: 1 everywhere.
+    ``wall_mu`` against that wall particle (a smooth wall: 0); empty: 1 everywhere. ``period``:
+    per-axis period of a periodic scene, or None (``multiphase_mps.periodic``).
     """
     factors = wall_factor.shape[0] > 0
     dim = x.shape[1]
@@ -256,6 +309,8 @@ def friction_budget(pi, pj, npairs, x, rho, kind, mat, acc_last, p_h, own_half, 
         r2 = 0.0
         for a in range(dim):
             d = x[j, a] - x[i, a]
+            if period is not None:
+                d = nearest_image(d, period[a])
             r2 += d * d
         r = np.sqrt(r2)
         sin_t = 0.0
@@ -263,7 +318,10 @@ def friction_budget(pi, pj, npairs, x, rho, kind, mat, acc_last, p_h, own_half, 
         anj = 0.0
         wall = kind[j] != MATERIAL
         for a in range(dim):
-            e = (x[j, a] - x[i, a]) / r
+            d = x[j, a] - x[i, a]
+            if period is not None:
+                d = nearest_image(d, period[a])
+            e = d / r
             normal[m, a] = e
             sin_t += e * g_hat[a]
             ani += acc_last[i, a] * e

@@ -100,6 +100,8 @@ def audit_run(run_dir: Path, leak_depth: float = 0.25, energy_tol: float = 0.02,
     l0 = summary["lattice"]["l0"]
     n0 = summary["lattice"]["n0"]
     g = np.asarray(geometry["gravity"], float)
+    period = np.asarray(geometry["period"], float) if "period" in geometry else None
+    origin = np.asarray(geometry["domain"][0], float)
     density = {m["index"]: m["parameters"]["density"]["value"] for m in summary["materials"]
                if m["kind"] != "wall"}
     frames = read_pvd(run_dir)
@@ -120,6 +122,11 @@ def audit_run(run_dir: Path, leak_depth: float = 0.25, energy_tol: float = 0.02,
         f = read_frame(path)
         mat = f["is_boundary"] == 0
         x = f["points"][mat][:, [0, 2]] if dim == 2 else f["points"][mat]
+        if period is not None:  # the frames hold wrapped positions; the energy needs them whole
+            image = f["image"][mat][:, [0, 2]] if dim == 2 else f["image"][mat]
+            x_whole = x + image * period
+        else:
+            x_whole = x
         v = f["velocity"][mat][:, [0, 2]] if dim == 2 else f["velocity"][mat]
         p = f["pressure"][mat]
         ok = np.all(np.isfinite(x), axis=1) & np.all(np.isfinite(v), axis=1) & np.isfinite(p)
@@ -144,7 +151,7 @@ def audit_run(run_dir: Path, leak_depth: float = 0.25, energy_tol: float = 0.02,
                             f"or beyond a wall (bound {leak_depth:g} l0), ids {f['id'][mat][leaked][:5].tolist()}")
         # energy
         m = np.array([density[k] for k in f["material"][mat]]) * l0 ** dim
-        e = float(np.sum(m * (0.5 * np.einsum("ij,ij->i", v, v) - x @ g)))
+        e = float(np.sum(m * (0.5 * np.einsum("ij,ij->i", v, v) - x_whole @ g)))
         if e0 is None:
             e0 = e
             floor = hull[0][-1] if hull is not None else float(x[:, -1].min())
@@ -159,7 +166,7 @@ def audit_run(run_dir: Path, leak_depth: float = 0.25, energy_tol: float = 0.02,
             res.energy_excess_max = float("nan")
         walls = f["points"][~mat][:, [0, 2]] if dim == 2 else f["points"][~mat]
         lat = summary["lattice"]
-        fv = frame_volume(x, walls, lat["re"], n0, lat.get("neighbor_count0"), l0)
+        fv = frame_volume(x, walls, lat["re"], n0, lat.get("neighbor_count0"), l0, period, origin)
         counts.append(fv.count)
         times.append(t)
         volumes.append(fv.volume)

@@ -22,6 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .periodic import image_copies, wrap
+
 
 def number_density(x: np.ndarray, others: np.ndarray, re: float,
                    with_count: bool = False) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
@@ -176,9 +178,23 @@ class FrameVolume:
 
 
 def frame_volume(x: np.ndarray, walls: np.ndarray, re: float, n0: float, count0: float | None,
-                 l0: float) -> FrameVolume:
+                 l0: float, period: np.ndarray | None = None,
+                 origin: np.ndarray | None = None) -> FrameVolume:
     """The bulk of one frame: material positions ``x`` and wall (and dummy) positions ``walls``,
-    both (N, dim) [m]; the lattice's ``re``, ``n0`` and interior neighbour count ``count0``."""
+    both (N, dim) [m]; the lattice's ``re``, ``n0`` and interior neighbour count ``count0``.
+
+    ``period``, ``origin``: a periodic scene's per-axis period and domain corner
+    (:mod:`multiphase_mps.periodic`). The positions are then wrapped into the domain and the
+    particles within a margin of a seam copied across it, so that a particle beside the seam has
+    its whole neighbourhood and Delaunay cell; the margin, ``(INTERIOR_REACH + 1) l0 + re``,
+    keeps the copies at its outer edge (whose own neighbourhoods are cut) farther than
+    ``INTERIOR_REACH l0`` from every particle measured. Only the particles themselves (not
+    their copies) are measured."""
+    measured = len(x)
+    if period is not None:
+        margin = (INTERIOR_REACH + 1.0) * l0 + re
+        x, _ = image_copies(wrap(x, origin, period)[0], origin, period, margin)
+        walls, _ = image_copies(wrap(walls, origin, period)[0], origin, period, margin)
     near = walls
     if len(walls) and len(x):
         # wall and dummy particles farther than NEAR_WALLS l0 from every material particle take
@@ -191,8 +207,9 @@ def frame_volume(x: np.ndarray, walls: np.ndarray, re: float, n0: float, count0:
         near = walls[np.isfinite(d)]
     n, count = number_density(x, near, re, with_count=True)
     inner = interior(x, n, n0, INTERIOR_REACH * l0, count=count, count0=count0)
+    inner[measured:] = False  # the periodic copies are not measured
     k = int(inner.sum())
-    if k == 0 or k < BULK_SHARE * len(x):
+    if k == 0 or k < BULK_SHARE * measured:
         return FrameVolume(float("nan"), float("nan"), k, np.zeros(0, np.int64))
     rows = np.flatnonzero(inner)
     share, radius = dual_volume(np.concatenate([x, near]), rows)
@@ -239,10 +256,13 @@ class BulkVolumeWatch:
     #: particles a warning names
     NAMED = 10
 
-    def __init__(self, lattice, end_time: float, tol: float = VOLUME_TOL):
+    def __init__(self, lattice, end_time: float, tol: float = VOLUME_TOL, period=None, origin=None):
         self.lattice = lattice
         self.end_time = end_time
         self.tol = tol
+        #: a periodic scene's per-axis period and domain corner (:func:`frame_volume`)
+        self.period = period
+        self.origin = origin
 
     def due(self, time: float) -> bool:
         """Whether a frame at ``time`` [s] is measured: it lies in the run's second half (a
@@ -256,7 +276,7 @@ class BulkVolumeWatch:
         mat = arrays["kind"] == MATERIAL
         lat = self.lattice
         return frame_volume(arrays["x"][mat], arrays["x"][~mat], lat.re, lat.n0,
-                            lat.neighbor_count0, lat.l0)
+                            lat.neighbor_count0, lat.l0, self.period, self.origin)
 
     def sample(self, series: dict, time: float, arrays: dict) -> None:
         """Measure the state ``arrays`` at ``time`` [s] into the progress ``series``. A frame the

@@ -37,19 +37,21 @@ from __future__ import annotations
 from numba import njit, prange
 
 from .operators import DUMMY
+from .periodic import nearest_image
 from .pressure_gradient import pair_pressure, reference_pressure
 
 
 @njit(cache=True, parallel=True)
 def buoyancy_correction(dest, x, p, rho, kind, mat, minimum_of, surface, start, nbr, w, grad_coef,
-                        acc):
+                        acc, period=None):
     """Add ``Delta a_i`` (module docstring) to ``acc[i]`` for ``i`` in ``dest`` [m/s^2].
 
     ``p`` is the pressure of the last solve, ``surface`` its free-surface flags and the neighbour
     list the one at the same positions; ``p_hat_i`` is that of the particle's gradient form
     (``minimum_of[mat[i]]``, :mod:`multiphase_mps.pressure_gradient`), and a free-surface row of
     the consistent form is skipped: its least-squares gradient already gives the heavier side
-    ``1/rho_i``. Dummy particles take no part.
+    ``1/rho_i``. Dummy particles take no part. ``period``: per-axis period of a periodic scene,
+    or None (:mod:`multiphase_mps.periodic`).
     """
     dim = x.shape[1]
     for q in prange(dest.shape[0]):
@@ -65,8 +67,13 @@ def buoyancy_correction(dest, x, p, rho, kind, mat, minimum_of, surface, start, 
             r2 = 0.0
             for ax in range(dim):
                 d = x[j, ax] - x[i, ax]
+                if period is not None:
+                    d = nearest_image(d, period[ax])
                 r2 += d * d
             pj = pair_pressure(p[j], minimum)  # as the pressure correction's sum
             f = (1.0 / rho[i] - 2.0 / (rho[i] + rho[j])) * (pj - phat) / r2 * w[k] * grad_coef
             for ax in range(dim):
-                acc[i, ax] -= f * (x[j, ax] - x[i, ax])
+                d = x[j, ax] - x[i, ax]
+                if period is not None:
+                    d = nearest_image(d, period[ax])
+                acc[i, ax] -= f * d

@@ -32,11 +32,14 @@ import numpy as np
 from numba import njit
 
 from .operators import MATERIAL
+from .periodic import nearest_image
 
 
 @njit(cache=True)
-def collide(x, v, inv_mass, kind, mat, start, nbr, dist_l0, restitution, l0, dt):
-    """Apply the collision model in place; returns (pairs that collided, kinetic energy removed [J/m^(3-d)])."""
+def collide(x, v, inv_mass, kind, mat, start, nbr, dist_l0, restitution, l0, dt, period=None):
+    """Apply the collision model in place; returns (pairs that collided, kinetic energy removed [J/m^(3-d)]).
+
+    ``period``: per-axis period of a periodic scene, or None (:mod:`multiphase_mps.periodic`)."""
     dim = x.shape[1]
     ncoll = 0
     de = 0.0
@@ -57,6 +60,8 @@ def collide(x, v, inv_mass, kind, mat, start, nbr, dist_l0, restitution, l0, dt)
             r2 = 0.0
             for ax in range(dim):
                 d = x[j, ax] - x[i, ax]
+                if period is not None:
+                    d = nearest_image(d, period[ax])
                 e[ax] = d
                 r2 += d * d
             if r2 >= a_max2:

@@ -52,6 +52,22 @@ def block(lo, hi, l0: float) -> np.ndarray:
     return np.stack([m.ravel() for m in mesh], axis=1)
 
 
+def periodic_floor(lengths, l0: float, layers: int = WALL_LAYERS):
+    """The floor of a scene periodic along every horizontal axis: ``layers`` rows of whole
+    lattice spacings under z = 0 spanning ``[0, lengths)`` (one period along each horizontal
+    axis, so that it tiles across the seams), the top row WALL and the others DUMMY.
+
+    Returns ``(x, kind, solids)``: positions, kinds and the floor's solid box."""
+    dim = len(lengths) + 1
+    lo = np.zeros(dim)
+    lo[-1] = -layers * l0
+    hi = np.zeros(dim)
+    hi[:-1] = lengths
+    x = block(lo, hi, l0)
+    kind = np.where(x[:, -1] > -l0, WALL, DUMMY).astype(np.int8)
+    return x, kind, [(lo, hi)]
+
+
 def open_tank(lo, hi, l0: float, layers: int = WALL_LAYERS):
     """Walls around the box [lo, hi] on every face but the top (no lid).
 

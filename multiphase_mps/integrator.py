@@ -31,6 +31,7 @@ from .errors import InputError, SimulationUnstable
 from .kernel import lattice_constants
 from .neighbors import NeighborList, cell_sort_permutation
 from .operators import MATERIAL
+from .periodic import as_period, check_period, wrap
 from .plan import build_plan
 from .ppe import PressureSolver
 from .ppe_reuse import HierarchyReuse
@@ -219,8 +220,26 @@ class Simulation:
             HierarchyReuse(config.ppe_reuse, compiled=config.ppe_method == "amg-cg",
                            smoother=config.ppe_smoother, smoother_blocks=config.ppe_smoother_blocks,
                            rebuild_on_submerged=config.ppe_reuse_submerged == "rebuild")
-        self.nl_old = NeighborList(self.lattice.re)
-        self.nl_new = NeighborList(self.lattice.re)
+        #: per-axis period of a periodic scene (0 along the other axes), None if no axis is; the
+        #: positions stay unwrapped and every pair kernel takes its separations to the nearest
+        #: image (:mod:`multiphase_mps.periodic`)
+        self.origin = np.asarray(scene.domain[0], float)
+        self.period = as_period(scene.periodic, *scene.domain)
+        try:
+            check_period(self.period, self.lattice.re)
+        except ValueError as exc:
+            raise InputError("periodic", f"{exc}: a periodic axis must be longer than 2 re "
+                                         f"= {2 * self.lattice.re:g} m") from None
+        if self.period is not None:
+            for m in self.active_materials:
+                if not m.periodic_ready:
+                    raise InputError("periodic", f"material {m.name!r} (model {m.model!r}) does not "
+                                                 "declare periodic support (MaterialModel."
+                                                 "periodic_ready): its pair terms would not see "
+                                                 "the pairs across the seam; allowed: a scene that "
+                                                 "is not periodic")
+        self.nl_old = NeighborList(self.lattice.re, period=self.period, origin=self.origin)
+        self.nl_new = NeighborList(self.lattice.re, period=self.period, origin=self.origin)
         #: set by the run loop for a step that ends on a frame: the dummies' rows are built too,
         #: for their number density and neighbour count in the frame (:meth:`_step`)
         self.boundary_rows_due = False
@@ -358,6 +377,10 @@ class Simulation:
                        _tables={"__materials__": {m.name: m for m in self.materials}},
                        store=self.state.store)
 
+    def wrapped(self, x: np.ndarray) -> np.ndarray:
+        """Positions wrapped into the domain along its periodic axes (``x`` itself if none)."""
+        return x if self.period is None else wrap(x, self.origin, self.period)[0]
+
     def _events(self) -> None:
         st = self.state
         for g, w in enumerate(self.scene.walls):
@@ -409,7 +432,7 @@ class Simulation:
         rebuild = self.hierarchy is None or self.hierarchy.due(st)
         with T("neighbours"):
             if rebuild:
-                st.permute(cell_sort_permutation(st.arrays["x"], self.lattice.re))
+                st.permute(cell_sort_permutation(self.wrapped(st.arrays["x"]), self.lattice.re))
             a = st.arrays
             # no term reads a dummy's own row (a dummy counts only in its neighbours' number
             # density), so both lists leave those rows empty; the dummies' own number density
@@ -445,7 +468,8 @@ class Simulation:
                 before = acc.copy()
                 buoyancy_correction(mat_rows, x, a["p"], a["rho"], a["kind"], a["mat"],
                                     self.minimum_gradient, a["free_surface"], self.nl_old.start,
-                                    self.nl_old.j, self.nl_old.w, self.lattice.grad_coef, acc)
+                                    self.nl_old.j, self.nl_old.w, self.lattice.grad_coef, acc,
+                                    self.period)
                 st.ledger["buoyancy"] = st.ledger.get("buoyancy", 0.0) + \
                     _kinetic_work(mat_rows, a["inv_mass"], v, before, acc, dt)
         with T("predict"):
@@ -456,14 +480,15 @@ class Simulation:
         with T("collision"):
             v_pre = v.copy() if self.keep_acc_last else None
             nc, de = collide(x, v, a["inv_mass"], a["kind"], a["mat"], self.nl_new.start,
-                             self.nl_new.j, self.collision_distance, self.restitution, self.l0, dt)
+                             self.nl_new.j, self.collision_distance, self.restitution, self.l0, dt,
+                             self.period)
             v_post_collision = v.copy() if self.keep_acc_last else None
             self.collisions += nc
             st.ledger["collisions"] = st.ledger.get("collisions", 0.0) - de
         with T("number_density"):
             nl = self.nl_new
             if nc:  # the collisions moved particles since the list was built: new weights
-                ops.refresh_number_density(x, nl.start, nl.j, nl.w, nl.re2, a["n"])
+                ops.refresh_number_density(x, nl.start, nl.j, nl.w, nl.re2, a["n"], self.period)
             else:  # the list's weights are those of x* (the same sums, bit for bit)
                 ops.number_density(nl.start, nl.w, a["n"])
             if full_rows:
@@ -494,7 +519,7 @@ class Simulation:
             acc[:] = 0.0
             pressure_acceleration(mat_rows, x, a["p"], a["rho"], a["kind"], a["mat"],
                                   self.minimum_gradient, a["free_surface"], self.buoyancy_corrected,
-                                  nl.start, nl.j, nl.w, self.lattice.grad_coef, acc)
+                                  nl.start, nl.j, nl.w, self.lattice.grad_coef, acc, self.period)
             _add_scaled(mat_rows, v, acc, dt)
             st.ledger["pressure"] = st.ledger.get("pressure", 0.0) + \
                 _kinetic_energy(mat_rows, a["inv_mass"], v) - ke0
@@ -506,7 +531,7 @@ class Simulation:
                                           self.minimum_gradient, nl.start, nl.j,
                                           self.cfg.ds_distance * self.l0, self.cfg.ds_coefficient,
                                           self.cfg.ds_velocity_cap * self.scene.gravity
-                                          * self.stabilization_step(dt), dt, dv)
+                                          * self.stabilization_step(dt), dt, dv, self.period)
                 _add_scaled(mat_rows, v, dv, 1.0)
                 st.ledger["stabilization"] = st.ledger.get("stabilization", 0.0) + \
                     _kinetic_energy(mat_rows, a["inv_mass"], v) - ke0
@@ -564,7 +589,7 @@ class Simulation:
         solid_lo, solid_hi = health.solid_boxes(self.solids(), self.dim)
         flags = np.empty(rows.shape[0], np.int64)
         speed2 = np.empty(rows.shape[0], np.float64)
-        health.scan(rows, a["x"], a["v"], a["p"], a["n"], n_limit, lo, hi, escape, solid_lo,
+        health.scan(rows, self.wrapped(a["x"]), a["v"], a["p"], a["n"], n_limit, lo, hi, escape, solid_lo,
                     solid_hi, 0.5 * self.l0, flags, speed2)
         raised = int(np.bitwise_or.reduce(flags)) if flags.size else 0
 

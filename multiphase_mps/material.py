@@ -59,6 +59,10 @@ class MaterialModel:
     #: resting liquid is neutral to shear) or ``"minimum"`` (Koshizuka & Oka's repulsive form:
     #: cohesionless grains never pull on each other); see :mod:`multiphase_mps.pressure_gradient`
     pressure_gradient: ClassVar[str] = "consistent"
+    #: whether every pair kernel of the model's terms takes a periodic scene's separations to the
+    #: nearest image (``ctx.period``, :mod:`multiphase_mps.periodic`); a periodic scene refuses a
+    #: material that does not say so, rather than let its pairs across the seam go wrong silently
+    periodic_ready: ClassVar[bool] = False
 
     def __init__(self, name: str, values: Mapping | None = None, source: str = ""):
         if not isinstance(name, str) or not name:

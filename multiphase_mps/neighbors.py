@@ -23,6 +23,7 @@ import numpy as np
 from numba import njit, prange
 
 from .kernel import weight_r2
+from .periodic import check_period, image_copies, wrap
 
 
 #: cells of side re / CELL_REACH, searched CELL_REACH cells around a particle's (see _gather_pairs_2d)
@@ -237,8 +238,14 @@ class NeighborList:
         How often the capacity was raised (reported in the summary).
     """
 
-    def __init__(self, re: float, capacity: int = 0):
+    def __init__(self, re: float, capacity: int = 0, period: np.ndarray | None = None,
+                 origin: np.ndarray | None = None):
         self.re = float(re)
+        #: per-axis period [m] (0: not periodic) and the domain's low corner it starts from; None:
+        #: no axis is periodic (:mod:`multiphase_mps.periodic`)
+        check_period(period, self.re)
+        self.period = None if period is None else np.asarray(period, float)
+        self.origin = None if period is None else np.asarray(origin, float)
         self.re2 = self.re * self.re
         self.capacity = int(capacity)
         self.j = np.empty(self.capacity, dtype=np.uint32)
@@ -271,18 +278,32 @@ class NeighborList:
                 self._no_empty = np.zeros(n, dtype=np.bool_)
             empty = self._no_empty
         h = _search_cell_side(self.re)
-        lo, ncell = _grid(x, h)
+        if self.period is None:
+            xb, source = x, None
+        else:
+            # bin the wrapped positions and, beside them, image copies of the particles within
+            # re of a seam: the search kernels then see each pair at its nearest image
+            x, _ = wrap(x, self.origin, self.period)
+            x = np.ascontiguousarray(x)
+            xb, source = image_copies(x, self.origin, self.period, self.re)
+        lo, ncell = _grid(xb, h)
         inv_h = 1.0 / h
-        cid = _cell_ids(x, lo, inv_h, ncell)
+        cid = _cell_ids(xb, lo, inv_h, ncell)
         order, cell_start = _counting_sort(cid, int(np.prod(ncell)))
+        if source is not None:
+            xs_rows = order
+            order = source[order].astype(np.uint32)
         if self.count.shape[0] != n:
             self.count = np.empty(n, dtype=np.int64)
             self.start = np.zeros(n + 1, dtype=np.int64)
         if self.row_width == 0:
             self.row_width = 24 if dim == 2 else 72  # about twice the lattice's neighbours
-        if self._xs.shape != x.shape:
-            self._xs = np.empty_like(x)
-        _take_rows(x, order, self._xs)
+        if source is None:
+            if self._xs.shape != x.shape:
+                self._xs = np.empty_like(x)
+            _take_rows(x, order, self._xs)
+        else:
+            self._xs = np.ascontiguousarray(xb[xs_rows])
         gather = _gather_pairs_2d if dim == 2 else _gather_pairs_3d
         while True:
             if self._row_j.shape[0] < n * self.row_width:

@@ -29,6 +29,7 @@ import numpy as np
 from numba import njit, prange
 
 from .kernel import weight_r2
+from .periodic import nearest_image
 
 MATERIAL = 0
 WALL = 1
@@ -36,10 +37,12 @@ DUMMY = 2
 
 
 @njit(cache=True, parallel=True)
-def refresh_number_density(x, start, nbr, w, re2, n_out):
+def refresh_number_density(x, start, nbr, w, re2, n_out, period=None):
     """Recompute the pair weights at the current positions and the number density n_i (Eq. 5).
 
     Used after the collision model has moved particles slightly since the list was built.
+    ``period``: per-axis period of a periodic scene (:mod:`multiphase_mps.periodic`), or None;
+    the same in every kernel of this module.
     """
     npart, dim = x.shape
     for i in prange(npart):
@@ -49,6 +52,8 @@ def refresh_number_density(x, start, nbr, w, re2, n_out):
             r2 = 0.0
             for ax in range(dim):
                 d = x[j, ax] - x[i, ax]
+                if period is not None:
+                    d = nearest_image(d, period[ax])
                 r2 += d * d
             wij = weight_r2(r2, re2)
             w[k] = wij
@@ -67,7 +72,7 @@ def number_density(start, w, n_out):
 
 
 @njit(cache=True, parallel=True)
-def gradient(dest, x, phi, start, nbr, w, grad_coef, out):
+def gradient(dest, x, phi, start, nbr, w, grad_coef, out, period=None):
     """<grad phi>_i = d/n0 sum_j (phi_j - phi_i) r_ij / |r_ij|^2 w_ij, for scalar ``phi``."""
     dim = x.shape[1]
     for q in prange(dest.shape[0]):
@@ -79,10 +84,15 @@ def gradient(dest, x, phi, start, nbr, w, grad_coef, out):
             r2 = 0.0
             for ax in range(dim):
                 d = x[j, ax] - x[i, ax]
+                if period is not None:
+                    d = nearest_image(d, period[ax])
                 r2 += d * d
             f = (phi[j] - phi[i]) / r2 * w[k]
             for ax in range(dim):
-                out[i, ax] += f * (x[j, ax] - x[i, ax])
+                d = x[j, ax] - x[i, ax]
+                if period is not None:
+                    d = nearest_image(d, period[ax])
+                out[i, ax] += f * d
         for ax in range(dim):
             out[i, ax] *= grad_coef
 
@@ -104,7 +114,7 @@ def laplacian(dest, phi, start, nbr, w, lap_coef, out):
 
 
 @njit(cache=True, inline="always")
-def divergence_sum(i, x, u, kind, start, nbr, w, materials_only=False):
+def divergence_sum(i, x, u, kind, start, nbr, w, materials_only=False, period=None):
     """sum_j (u_j - u_i).r_ij / |r_ij|^2 w_ij over non-dummy neighbours (times d/n0: <div u>_i);
     over fluid and grain neighbours only if ``materials_only``."""
     dim = x.shape[1]
@@ -117,6 +127,8 @@ def divergence_sum(i, x, u, kind, start, nbr, w, materials_only=False):
         dot = 0.0
         for ax in range(dim):
             d = x[j, ax] - x[i, ax]
+            if period is not None:
+                d = nearest_image(d, period[ax])
             r2 += d * d
             dot += (u[j, ax] - u[i, ax]) * d
         s += dot / r2 * w[k]
@@ -124,16 +136,16 @@ def divergence_sum(i, x, u, kind, start, nbr, w, materials_only=False):
 
 
 @njit(cache=True, parallel=True)
-def divergence(dest, x, u, kind, start, nbr, w, grad_coef, out):
+def divergence(dest, x, u, kind, start, nbr, w, grad_coef, out, period=None):
     """<div u>_i = d/n0 sum_j (u_j - u_i).r_ij / |r_ij|^2 w_ij, dummies excluded."""
     for q in prange(dest.shape[0]):
         i = dest[q]
-        out[i] = grad_coef * divergence_sum(i, x, u, kind, start, nbr, w)
+        out[i] = grad_coef * divergence_sum(i, x, u, kind, start, nbr, w, False, period)
 
 
 @njit(cache=True, parallel=True)
 def dynamic_stabilization(dest, x0, v, inv_mass, kind, mat, minimum_of, start, nbr, l_ds, coef, du_max,
-                          dt, dv):
+                          dt, dv, period=None):
     """Pairwise stabilisation of the particle arrangement (writes ``dv[i]`` only).
 
     For every pair whose end-of-step distance ``s = |r_ij + dt (u_j - u_i)|`` (``r_ij`` at the
@@ -180,6 +192,8 @@ def dynamic_stabilization(dest, x0, v, inv_mass, kind, mat, minimum_of, start, n
             s2 = 0.0
             for ax in range(dim):
                 d = xe[j, ax] - xe[i, ax]
+                if period is not None:
+                    d = nearest_image(d, period[ax])
                 s2 += d * d
             if s2 >= l2 or s2 == 0.0:
                 continue
@@ -189,7 +203,10 @@ def dynamic_stabilization(dest, x0, v, inv_mass, kind, mat, minimum_of, start, n
                 du = du_max
             f = du * inv_mass[i] / (inv_mass[i] + inv_mass[j]) / s
             for ax in range(dim):
-                dv[i, ax] -= f * (xe[j, ax] - xe[i, ax])
+                d = xe[j, ax] - xe[i, ax]
+                if period is not None:
+                    d = nearest_image(d, period[ax])
+                dv[i, ax] -= f * d
 
 
 @njit(cache=True, parallel=True)

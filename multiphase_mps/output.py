@@ -7,7 +7,10 @@ The contract (read by tools outside the project; change it only by extending it)
   summary's ``materials`` list; walls carry the index of the ``wall`` entry), ``velocity``
   (3 components, also in 2D), ``pressure`` [Pa], ``is_boundary`` (1 for wall and dummy particles),
   ``number_density``, ``free_surface`` (0/1), plus any material field declared for output;
-  coordinates x, y, z with z up (2D: y = 0);
+  coordinates x, y, z with z up (2D: y = 0); in a periodic scene (``summary.json`` →
+  ``geometry.period``) the coordinates are wrapped into the domain and the point array ``image``
+  (int32, 3 components) counts the periods each particle crossed, so that the unwrapped position
+  is ``points + image * period``;
 - ``DIR/frames.pvd``: the ParaView collection of all frames with their times, rewritten
   atomically after every frame so that a killed run still leaves a valid series;
 - ``DIR/summary.json``: see :func:`write_json` callers in :mod:`multiphase_mps.run`;
@@ -23,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from .operators import MATERIAL
+from .periodic import wrap
 
 
 def to_3d(x: np.ndarray) -> np.ndarray:
@@ -67,7 +71,7 @@ def _json_default(o):
 class VTKWriter:
     """Writes frames and keeps ``frames.pvd`` up to date (HOOMD-style writer on a trigger)."""
 
-    def __init__(self, out_dir: Path, extra_fields: dict | None = None):
+    def __init__(self, out_dir: Path, extra_fields: dict | None = None, period=None, origin=None):
         import pyvista  # noqa: F401  (fail early if the output dependency is missing)
 
         self.out = Path(out_dir)
@@ -76,11 +80,16 @@ class VTKWriter:
         self.entries: list[tuple[float, str]] = []
         self.extra = extra_fields or {}
         self.seconds = 0.0
+        #: a periodic scene's per-axis period and domain corner: frames hold wrapped positions
+        self.period, self.origin = period, origin
 
     def write(self, arrays: dict, time: float, index: int) -> Path:
         import pyvista as pv
 
-        cloud = pv.PolyData(to_3d(arrays["x"]))
+        x, image = wrap(arrays["x"], self.origin, self.period)
+        cloud = pv.PolyData(to_3d(x))
+        if image is not None:
+            cloud.point_data["image"] = to_3d(image).astype(np.int32)
         cloud.point_data["id"] = arrays["id"].astype(np.int64)
         cloud.point_data["material"] = arrays["mat"].astype(np.int32)
         cloud.point_data["velocity"] = to_3d(arrays["v"])

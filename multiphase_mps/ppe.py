@@ -75,6 +75,7 @@ from numba import njit, prange
 from .multigrid import VCycle
 from .multigrid import preconditioner as multigrid_preconditioner
 from .operators import DUMMY, MATERIAL, WALL, divergence_sum
+from .periodic import nearest_image
 
 #: the solve methods (:class:`PressureSolver`)
 METHODS = ("amg-cg", "amg-cg-scipy", "direct")
@@ -191,7 +192,7 @@ def _fill_matrix(rows, unknown_of, dirichlet, kind, rho, start, nbr, w, diag_ext
 
 @njit(cache=True, parallel=True)
 def _source(rows, dirichlet, surface, x, u, u_old, n, kind, start, nbr, w, grad_coef, n0, gamma,
-            dt, scale, neumann_walls, l0, gap_rate, b):
+            dt, scale, neumann_walls, l0, gap_rate, b, period=None):
     """Right-hand side of each row (0 on ``p = 0`` rows).
 
     Material row: ``-lambda0 n0/(2d) [ (1-gamma)/dt div u* - gamma/dt^2 (n* - n0)/n0 ]``, the
@@ -223,7 +224,10 @@ def _source(rows, dirichlet, surface, x, u, u_old, n, kind, start, nbr, w, grad_
                 j = nbr[k]
                 if kind[j] == DUMMY:
                     for ax in range(dim):
-                        nrm[ax] += (x[i, ax] - x[j, ax]) * w[k]
+                        d = x[i, ax] - x[j, ax]
+                        if period is not None:
+                            d = nearest_image(d, period[ax])
+                        nrm[ax] += d * w[k]
             nn = 0.0
             for ax in range(dim):
                 nn += nrm[ax] * nrm[ax]
@@ -232,7 +236,10 @@ def _source(rows, dirichlet, surface, x, u, u_old, n, kind, start, nbr, w, grad_
                     j = nbr[k]
                     if kind[j] == MATERIAL:
                         for ax in range(dim):
-                            nrm[ax] += (x[j, ax] - x[i, ax]) * w[k]
+                            d = x[j, ax] - x[i, ax]
+                            if period is not None:
+                                d = nearest_image(d, period[ax])
+                            nrm[ax] += d * w[k]
                 for ax in range(dim):
                     nn += nrm[ax] * nrm[ax]
             nn = np.sqrt(nn) if nn > 0.0 else 1.0
@@ -247,6 +254,8 @@ def _source(rows, dirichlet, surface, x, u, u_old, n, kind, start, nbr, w, grad_
                 r2 = 0.0
                 for ax in range(dim):
                     d = x[j, ax] - x[i, ax]
+                    if period is not None:
+                        d = nearest_image(d, period[ax])
                     acc += (u[j, ax] - u_old[j, ax]) * d
                     un += (u_old[j, ax] - u[i, ax]) * nrm[ax] / nn
                     rn += d * nrm[ax] / nn
@@ -257,7 +266,7 @@ def _source(rows, dirichlet, surface, x, u, u_old, n, kind, start, nbr, w, grad_
                 s += (acc + un * rn) * w[k]
             b[r] = -s / dt
             continue
-        div_u = grad_coef * divergence_sum(i, x, u, kind, start, nbr, w, neumann_walls)
+        div_u = grad_coef * divergence_sum(i, x, u, kind, start, nbr, w, neumann_walls, period)
         src = (1.0 - gamma) / dt * div_u
         if not surface[i]:
             src -= gamma / (dt * dt) * (n[i] - n0) / n0
@@ -386,7 +395,8 @@ class PressureSolver:
         if u_old is None:  # read by the Neumann wall rows only
             u_old = u
         _source(rows, dirichlet, surface, x, u, u_old, n, kind, nl.start, nl.j, nl.w, self.grad_coef,
-                self.n0, self.gamma, dt, self.scale, neumann, self.spacing, self.wall_gap_rate, b)
+                self.n0, self.gamma, dt, self.scale, neumann, self.spacing, self.wall_gap_rate, b,
+                nl.period)
         return A, b, rows
 
     def solve(self, x, u, n, rho, kind, surface, nl, dt, p, preconditioner=None, u_old=None):

@@ -56,6 +56,7 @@ import numpy as np
 from numba import njit, prange
 
 from .operators import DUMMY, MATERIAL
+from .periodic import nearest_image
 
 #: the forms a material model may declare
 GRADIENT_FORMS = ("consistent", "minimum")
@@ -83,7 +84,7 @@ def reference_pressure(i, p, kind, start, nbr, minimum):
 
 
 @njit(cache=True, inline="always")
-def _pair_sum(i, x, p, rho, kind, start, nbr, w, phat, minimum, grad_coef, out):
+def _pair_sum(i, x, p, rho, kind, start, nbr, w, phat, minimum, grad_coef, out, period=None):
     dim = x.shape[1]
     for ax in range(dim):
         out[i, ax] = 0.0
@@ -94,19 +95,24 @@ def _pair_sum(i, x, p, rho, kind, start, nbr, w, phat, minimum, grad_coef, out):
         r2 = 0.0
         for ax in range(dim):
             d = x[j, ax] - x[i, ax]
+            if period is not None:
+                d = nearest_image(d, period[ax])
             r2 += d * d
         # one division per pair, not two (2/(rho_i + rho_j) and 1/r^2): the correction of the
         # 23.6k-particle dam break 2.01 to 1.83 ms on one thread, 1.93 to 1.60 on two (minima
         # of 100, old and new in one process, session 21)
         f = 2.0 * (pair_pressure(p[j], minimum) - phat) * w[k] / ((rho[i] + rho[j]) * r2)
         for ax in range(dim):
-            out[i, ax] -= f * (x[j, ax] - x[i, ax])
+            d = x[j, ax] - x[i, ax]
+            if period is not None:
+                d = nearest_image(d, period[ax])
+            out[i, ax] -= f * d
     for ax in range(dim):
         out[i, ax] *= grad_coef
 
 
 @njit(cache=True, inline="always")
-def _surface_plane_fit(i, x, p, rho, kind, start, nbr, w, heavy_own, out):
+def _surface_plane_fit(i, x, p, rho, kind, start, nbr, w, heavy_own, out, period=None):
     """Least-squares plane gradient on a free-surface row; False (row untouched) if ill-posed.
 
     The fit of ``p = a + G . r`` is written without arrays: the intercept is eliminated, so
@@ -132,6 +138,11 @@ def _surface_plane_fit(i, x, p, rho, kind, start, nbr, w, heavy_own, out):
         dx = x[j, 0] - x[i, 0]
         dy = x[j, 1] - x[i, 1]
         dz = x[j, 2] - x[i, 2] if dim == 3 else 0.0
+        if period is not None:
+            dx = nearest_image(dx, period[0])
+            dy = nearest_image(dy, period[1])
+            if dim == 3:
+                dz = nearest_image(dz, period[2])
         pj = pair_pressure(p[j], False)  # tension-free, as the pair sum
         s0 += wk
         sx += wk * dx
@@ -197,18 +208,19 @@ def _surface_plane_fit(i, x, p, rho, kind, start, nbr, w, heavy_own, out):
 
 @njit(cache=True, parallel=True)
 def pressure_acceleration(dest, x, p, rho, kind, mat, minimum_of, surface, heavy_own, start, nbr,
-                          w, grad_coef, out):
+                          w, grad_coef, out, period=None):
     """``-(1/rho) <grad p>_i`` [m/s^2] for ``i`` in ``dest``, in its material's form.
 
     ``minimum_of[m]``: material ``m`` uses the minimum form (module docstring); ``surface``: the
     free-surface flags of the step (the consistent form's plane fit there); ``heavy_own``: the
-    buoyancy correction is on. Dummy particles take no part.
+    buoyancy correction is on. Dummy particles take no part. ``period``: per-axis period of a
+    periodic scene, or None (:mod:`multiphase_mps.periodic`).
     """
     for q in prange(dest.shape[0]):
         i = dest[q]
         minimum = minimum_of[mat[i]]
         if not minimum and surface[i]:
-            if _surface_plane_fit(i, x, p, rho, kind, start, nbr, w, heavy_own, out):
+            if _surface_plane_fit(i, x, p, rho, kind, start, nbr, w, heavy_own, out, period):
                 continue
         phat = reference_pressure(i, p, kind, start, nbr, minimum)
-        _pair_sum(i, x, p, rho, kind, start, nbr, w, phat, minimum, grad_coef, out)
+        _pair_sum(i, x, p, rho, kind, start, nbr, w, phat, minimum, grad_coef, out, period)

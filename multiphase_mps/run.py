@@ -118,12 +118,17 @@ def materials_table(sim: Simulation) -> list[dict]:
 
 
 def geometry_table(sim: Simulation) -> dict:
-    """The scene's analytic geometry, for tools that judge the frames (:mod:`.audit`)."""
-    return {"domain": [np.asarray(b, float).tolist() for b in sim.scene.domain],
-            "gravity": np.asarray(sim.gravity, float).tolist(),
-            "walls": [{"name": w.name, "remove_at": w.remove_at,
-                       "solids": [[np.asarray(lo, float).tolist(), np.asarray(hi, float).tolist()]
-                                  for lo, hi in w.solids]} for w in sim.scene.walls]}
+    """The scene's analytic geometry, for tools that judge the frames (:mod:`.audit`); a periodic
+    scene adds ``period``, per engine axis (0 where not periodic): its frames hold the wrapped
+    positions and, in the point array ``image``, the periods each particle crossed."""
+    table = {"domain": [np.asarray(b, float).tolist() for b in sim.scene.domain],
+             "gravity": np.asarray(sim.gravity, float).tolist(),
+             "walls": [{"name": w.name, "remove_at": w.remove_at,
+                        "solids": [[np.asarray(lo, float).tolist(), np.asarray(hi, float).tolist()]
+                                   for lo, hi in w.solids]} for w in sim.scene.walls]}
+    if sim.period is not None:
+        table["period"] = np.asarray(sim.period, float).tolist()
+    return table
 
 
 def particle_counts(sim: Simulation) -> dict:
@@ -176,7 +181,7 @@ def simulate(scenario: str, overrides: dict[str, str] | None = None, out: Path |
         if overwrite:
             _clear(out)
         (out / "plan.txt").write_text(str(sim.plan) + "\n")
-        writer = VTKWriter(out, sim.plan.fields)
+        writer = VTKWriter(out, sim.plan.fields, period=sim.period, origin=sim.origin)
         write_json(out / "summary.json", {**base, "status": "running"})
     prog = Progress({p.name: ([], []) for p in sim.scene.probes},
                     {p.name: 0.0 for p in sim.scene.probes})
@@ -218,7 +223,7 @@ def resume(run_dir: Path, end_time: str | None = None, progress: bool = True,
     base = _base(scenario, params, sim, overrides, unsafe_dt, old.get("command_line"))
     prog.resumed.append({"step": sim.state.step, "time": sim.state.time,
                          "command_line": command or []})
-    writer = VTKWriter(run_dir, sim.plan.fields)
+    writer = VTKWriter(run_dir, sim.plan.fields, period=sim.period, origin=sim.origin)
     writer.reopen(sim.state.next_frame)
     write_json(run_dir / "summary.json", {**base, "status": "running", "resumed": prog.resumed})
     prog.compile_time += sim.warmup()
@@ -254,7 +259,7 @@ def _execute(mod, scenario, params, sim, out, writer, base, prog: Progress, fres
     frame_dt = params.frame_dt
     end_time = params.end_time
     probes = prog.series
-    watch = BulkVolumeWatch(sim.lattice, end_time)
+    watch = BulkVolumeWatch(sim.lattice, end_time, period=sim.period, origin=sim.origin)
 
     def sample():
         st = sim.state

@@ -15,6 +15,7 @@ import numpy as np
 from .errors import InputError
 from .material import MaterialModel
 from .neighbors import NeighborList
+from .periodic import as_period
 
 
 @dataclass
@@ -94,6 +95,11 @@ class Scene:
     #: splashed out of the tank: it is removed and counted (``summary.json`` -> ``escaped``)
     #: instead of stopping the run; ``None``: leaving the domain anywhere is a blow-up
     escape_above: float | None = None
+    #: per axis, whether the scene is periodic along it (None: along none). The domain's extent
+    #: along such an axis is one period: a particle leaving through one side comes back through
+    #: the other, and pairs interact across the seam (:mod:`multiphase_mps.periodic`). Walls and
+    #: blocks must then tile the period themselves (a floor of whole lattice spacings).
+    periodic: tuple | None = None
 
     def material(self, name: str) -> MaterialModel:
         for m in self.materials:
@@ -149,6 +155,14 @@ class Scene:
             if gd.shape != (self.dim,) or not np.all(np.isfinite(gd)) or not np.isclose(np.linalg.norm(gd), 1.0):
                 raise InputError("gravity_direction", f"got {self.gravity_direction!r}: expected a unit "
                                                       f"vector of {self.dim} components")
+        if self.periodic is not None:
+            flags = tuple(self.periodic)
+            if len(flags) != self.dim or not all(isinstance(f, (bool, np.bool_)) for f in flags):
+                raise InputError("periodic", f"got {self.periodic!r}: expected {self.dim} booleans, "
+                                             "one per axis")
+            if flags[-1] and self.gravity_direction is None:
+                raise InputError("periodic", "the vertical axis cannot be periodic under gravity "
+                                             "straight down (a particle would fall forever)")
         if not (self.velocity_scale > 0 and math.isfinite(self.velocity_scale)):
             raise InputError("velocity_scale", "the a-priori velocity scale must be positive")
         self._check_overlap()
@@ -157,7 +171,9 @@ class Scene:
         """No two particles closer than l0/2 (overlapping blocks or walls)."""
         xs = [b.x for b in self.blocks] + [w.x for w in self.walls]
         x = np.ascontiguousarray(np.concatenate(xs, axis=0))
-        nl = NeighborList(0.5 * self.l0)
+        lo, hi = (np.asarray(a, float) for a in self.domain)
+        period = as_period(self.periodic, lo, hi)
+        nl = NeighborList(0.5 * self.l0, period=period, origin=lo)
         nl.build(x)
         if nl.n_pairs:
             i = int(np.argmax(nl.count > 0))

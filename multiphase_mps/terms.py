@@ -108,6 +108,18 @@ class Context:
         raise AttributeError(name)
 
     @property
+    def period(self):
+        """Per-axis period [m] of a periodic scene (0 along the other axes), or None: pass it to
+        every pair kernel, whose separations are then taken to the nearest image
+        (:mod:`multiphase_mps.periodic`)."""
+        return getattr(self.nbr, "period", None)
+
+    @property
+    def origin(self):
+        """The domain's low corner, where a periodic axis's period starts (None if none is)."""
+        return getattr(self.nbr, "origin", None)
+
+    @property
     def wall_index(self) -> int:
         """Material index that wall and dummy particles carry (one past the materials)."""
         return len(self.material_names)

@@ -5,6 +5,11 @@ Setup: a tank of inner width ``width`` (and ``width`` deep in 3D) filled with wa
 every particle is averaged over the remaining ``end_time - settle_time`` (0.5 s by default) and
 compared with rho g (h - z), h the top particle's height plus l0/2 (method.md section 5).
 
+``periodic = true``: an infinite layer instead of a column, periodic along the horizontal axes
+with period ``width`` over a floor of the same length and no side walls (the test of the engine's
+periodic boundaries, :mod:`multiphase_mps.periodic`: the same hydrostatic pressure everywhere,
+the seam included).
+
 Reference: the analytic hydrostatic pressure. Runtime: a few seconds at the default l0 = 10 mm
 (400 particles in 2D); about a minute in 3D.
 """
@@ -14,9 +19,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from multiphase_mps import ParticleBlock, Probe, RunParams, Scene, param
+from multiphase_mps import InputError, ParticleBlock, Probe, RunParams, Scene, param
 from multiphase_mps.analysis import PressureAverager
-from multiphase_mps.geometry import block, jitter
+from multiphase_mps.geometry import block, jitter, periodic_floor
+from multiphase_mps.scene import WallBlock
 from multiphase_mps.operators import MATERIAL
 
 from .common import domain_around, fall_velocity, material, require_resolution, script_main
@@ -35,6 +41,8 @@ class Params(RunParams):
     tank_height: float = param(0.3, "m", "height of the tank walls", lo=0.0, lo_open=True, hi=100.0)
     settle_time: float = param(1.0, "s", "time after which pressures are averaged", lo=0.0, hi=1e5)
     material: str = param("water", "", "material of the column (a name from `mps list`)")
+    periodic: bool = param(False, "", "an infinite layer: periodic along the horizontal axes with "
+                           "period width, no side walls", type=bool)
 
     def __post_init__(self):
         super().__post_init__()
@@ -61,11 +69,22 @@ def build_scene(p: Params) -> Scene:
     x = jitter(block(lo, fill_hi, p.l0), p.jitter * p.l0, p.seed)
     water = material(p.material)
     averager = PressureAverager(start=p.settle_time)
+    domain = domain_around(lo, hi, p.l0, headroom=p.tank_height)
+    if p.periodic:
+        if abs(p.width / p.l0 - round(p.width / p.l0)) > 1e-6:
+            raise InputError("width", f"got {p.width:g} m: a periodic layer's width must be a whole "
+                                      f"number of l0 = {p.l0:g} m (the lattice tiles the period)")
+        fx, fkind, fsolids = periodic_floor(hi[:-1], p.l0)
+        walls = [WallBlock("floor", fx, fkind, solids=fsolids)]
+        domain[0][:-1], domain[1][:-1] = 0.0, hi[:-1]  # exactly one period
+    else:
+        walls = [tank_walls(lo, hi, p.l0)]
     return Scene(
         name=NAME, dim=dim, l0=p.l0, materials=[water],
         blocks=[ParticleBlock(water.name, x, "column")],
-        walls=[tank_walls(lo, hi, p.l0)],
-        domain=domain_around(lo, hi, p.l0, headroom=p.tank_height), escape_above=float(hi[-1]),
+        walls=walls,
+        domain=domain, escape_above=float(hi[-1]),
+        periodic=tuple([True] * (dim - 1) + [False]) if p.periodic else None,
         velocity_scale=fall_velocity(p.water_height),
         velocity_scale_basis=f"sqrt(2 g H), H = water height {p.water_height:g} m",
         probes=[Probe("max_speed", averager, every=0.0)],
@@ -80,7 +99,7 @@ def postprocess(result) -> dict:
     err = av.error(rho, sim.scene.gravity)
     a = sim.state.arrays
     rows = a["kind"] == MATERIAL
-    x = a["x"][rows]
+    x = sim.wrapped(a["x"])[rows]
     lo, hi = sim.scene.info["tank_lo"], sim.scene.info["tank_hi"]
     outside = int(np.sum(np.any((x < lo) | (x > hi), axis=1)))
     h = err.get("water_level", p.water_height)

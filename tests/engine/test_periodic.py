@@ -1,0 +1,187 @@
+"""Periodic boundaries (multiphase_mps.periodic): the neighbour search and the pair kernels take
+every separation to its nearest image, and a periodic scene behaves as the infinite one.
+
+Engine level: the neighbour list against a brute-force minimum-image search; a kernel across the
+seam against the same pair away from it. End to end: an infinite water layer at rest (the
+hydrostatic pressure, the seam included), the frames' wrapped positions and image counts, the
+auditor's energy from the unwrapped ones, and the bulk volume of a periodic lattice.
+"""
+import json
+
+import numpy as np
+import pytest
+
+from multiphase_mps import InputError
+from multiphase_mps.bulk import frame_volume
+from multiphase_mps.geometry import block, periodic_floor
+from multiphase_mps.kernel import lattice_constants, weight
+from multiphase_mps.neighbors import NeighborList
+from multiphase_mps.output import read_frame, read_pvd
+from multiphase_mps.periodic import image_copies, nearest_image, wrap
+from multiphase_mps.pressure_gradient import pressure_acceleration
+from multiphase_mps.run import simulate
+
+
+def _brute_force(x, period, re):
+    d = x[None, :, :] - x[:, None, :]
+    for ax in range(x.shape[1]):
+        if period[ax] > 0:
+            d[..., ax] -= period[ax] * np.floor(d[..., ax] / period[ax] + 0.5)
+    r2 = (d ** 2).sum(-1)
+    np.fill_diagonal(r2, np.inf)
+    return r2
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_neighbour_list_finds_the_nearest_images(dim):
+    """Unwrapped positions (a tenth of them several periods away) give the neighbours and
+    weights of the brute-force minimum-image search, row by row."""
+    rng = np.random.default_rng(dim)
+    period = np.array([0.5, 0.0]) if dim == 2 else np.array([0.5, 0.3, 0.0])
+    extent = np.where(period > 0, period, 0.4)
+    x = rng.random((1500, dim)) * extent
+    x[::10, 0] += 3 * period[0]
+    x[1::10, 0] -= 2 * period[0]
+    re = 0.05
+    nl = NeighborList(re, period=period, origin=np.zeros(dim))
+    nl.build(x)
+    r2 = _brute_force(x, period, re)
+    for i in range(len(x)):
+        expected = np.flatnonzero(r2[i] < re * re)
+        got = nl.j[nl.start[i]:nl.start[i + 1]]
+        assert np.array_equal(np.sort(got), expected), i
+        np.testing.assert_allclose(nl.w[nl.start[i]:nl.start[i + 1]],
+                                   weight(np.sqrt(r2[i, got]), re), rtol=1e-12, atol=1e-15)
+    # pairs across a seam were found at all (the test is not vacuous)
+    across = [(i, j) for i in range(len(x)) for j in nl.j[nl.start[i]:nl.start[i + 1]]
+              if abs(x[j, 0] - x[i, 0]) > re]
+    assert len(across) > 100
+
+
+def test_nearest_image_and_wrap():
+    assert nearest_image(0.9, 1.0) == pytest.approx(-0.1)
+    assert nearest_image(-0.6, 1.0) == pytest.approx(0.4)
+    assert nearest_image(0.9, 0.0) == 0.9  # not periodic
+    x = np.array([[2.3, 0.5], [-0.2, 0.1]])
+    xw, image = wrap(x, np.zeros(2), np.array([1.0, 0.0]))
+    np.testing.assert_allclose(xw, [[0.3, 0.5], [0.8, 0.1]])
+    assert image.tolist() == [[2, 0], [-1, 0]]
+    xa, src = image_copies(xw, np.zeros(2), np.array([1.0, 0.0]), 0.25)
+    # the particle at 0.8 is within 0.25 of the upper seam: one copy at -0.2
+    assert src.tolist() == [0, 1, 1] and xa[2].tolist() == pytest.approx([-0.2, 0.1])
+
+
+def test_pressure_gradient_across_the_seam_equals_the_gradient_inside():
+    """A linear pressure along z on a periodic lattice: each particle's pressure acceleration is
+    the same, those beside the seam included (without the nearest image their neighbours across
+    the seam would sit a period away and fall out of the kernel's support)."""
+    l0 = 0.01
+    lat = lattice_constants(2, l0)
+    x = block([0.0, 0.0], [0.2, 0.1], l0)
+    period = np.array([0.2, 0.0])
+    nl = NeighborList(lat.re, period=period, origin=np.zeros(2))
+    x[:, 0] += 0.2 * (np.arange(len(x)) % 3 - 1)  # unwrapped by -1, 0 or +1 period
+    nl.build(x)
+    n = len(x)
+    rho = np.full(n, 1000.0)
+    p = 1000.0 * 9.81 * (0.1 - x[:, 1])
+    inner = np.flatnonzero((x[:, 1] > 3 * l0) & (x[:, 1] < 0.1 - 3 * l0))
+    acc = np.zeros_like(x)
+    pressure_acceleration(inner, x, p, rho, np.zeros(n, np.int8), np.zeros(n, np.int32),
+                          np.array([False, False]), np.zeros(n, bool), False, nl.start, nl.j, nl.w,
+                          lat.grad_coef, acc, period)
+    az = acc[inner, 1]
+    np.testing.assert_allclose(az, az[0], rtol=1e-9)
+    np.testing.assert_allclose(acc[inner, 0], 0.0, atol=1e-9 * abs(az[0]))
+    assert az[0] == pytest.approx(9.81, rel=0.05)  # -(1/rho) dp/dz, the lattice's own accuracy
+
+
+def test_bulk_volume_of_a_periodic_lattice_is_exact():
+    """A square lattice spanning the period over its floor: the interior (beside the seams too)
+    holds exactly l0^2 per particle, and the interior includes the particles at the seam."""
+    l0 = 0.01
+    lat = lattice_constants(2, l0)
+    x = block([0.0, 0.0], [0.3, 0.2], l0)
+    x[::2, 0] += 0.3  # unwrapped
+    walls, _kind, _solids = periodic_floor([0.3], l0)
+    fv = frame_volume(x, walls, lat.re, lat.n0, lat.neighbor_count0, l0,
+                      np.array([0.3, 0.0]), np.zeros(2))
+    assert abs(fv.volume) < 1e-9
+    xw = wrap(x, np.zeros(2), np.array([0.3, 0.0]))[0]
+    assert (xw[fv.by_share, 0] < 2 * l0).any() and (xw[fv.by_share, 0] > 0.3 - 2 * l0).any()
+
+
+def _hydrostatic(periodic, out=None):
+    res = simulate("hydrostatic", {"l0": "0.01", "periodic": periodic}, out=out, progress=False,
+                   log=lambda *a, **k: None)
+    assert res.status == "completed"
+    return res.metrics
+
+
+def test_infinite_water_layer_is_hydrostatic_and_at_rest(tmp_path):
+    """The periodic water layer (no side walls) against rho g (h - z): 2.49 % RMS measured (the
+    column in its tank: 2.74 %, l0 = 1 cm), within the column's 3 % bound, and at rest (max speed
+    1.5e-7 sqrt(g h) measured, against 2.3e-3 for the column: there is no wall corner to drive a
+    circulation). The frames hold wrapped positions with their image counts, and the audit,
+    which reads only the frames, passes."""
+    from multiphase_mps.audit import audit_run
+
+    m = _hydrostatic("true", out=tmp_path / "run")
+    assert m["pressure"]["rms_relative"] <= 0.03
+    assert m["max_speed_ratio"] < 1e-4
+    assert m["particles_outside_tank"] == 0
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["geometry"]["period"] == [0.2, 0.0]
+    f = read_frame(read_pvd(tmp_path / "run")[-1][1])
+    assert "image" in f and f["points"][:, 0].min() >= 0.0 and f["points"][:, 0].max() < 0.2
+    assert audit_run(tmp_path / "run").passed
+
+
+def test_a_period_shorter_than_two_kernel_radii_is_refused():
+    """The minimum image needs L > 2 re (no particle may see two images of another); a scene
+    with a shorter period is refused before any compute, naming the field and the limit."""
+    from multiphase_mps import ParticleBlock, Scene
+    from multiphase_mps.config import SolverConfig
+    from multiphase_mps.integrator import Simulation
+    from multiphase_mps.registry import load_material
+    from multiphase_mps.scene import WallBlock
+
+    l0, width = 0.01, 0.04  # 2 re = 0.042 m
+    fx, fkind, fsolids = periodic_floor([width], l0)
+    water = load_material("water")
+    scene = Scene(name="short", dim=2, l0=l0, materials=[water],
+                  blocks=[ParticleBlock("water", block([0.0, 0.0], [width, 0.1], l0))],
+                  walls=[WallBlock("floor", fx, fkind, solids=fsolids)],
+                  domain=(np.array([0.0, -0.04]), np.array([width, 0.2])), velocity_scale=1.4,
+                  periodic=(True, False))
+    with pytest.raises(InputError) as exc:
+        Simulation(scene, SolverConfig())
+    assert exc.value.field == "periodic" and "2 re" in str(exc.value)
+
+
+def test_a_period_of_a_fraction_of_l0_is_refused():
+    with pytest.raises(InputError) as exc:
+        simulate("hydrostatic", {"l0": "0.01", "periodic": "true", "width": "0.205"}, out=None,
+                 progress=False, log=lambda *a, **k: None)
+    assert exc.value.field == "width"
+
+
+def test_a_material_without_periodic_support_is_refused_in_a_periodic_scene():
+    """A plugin whose pair kernels do not take the nearest image (``periodic_ready`` False, the
+    base class's default) would get the pairs across the seam wrong silently: refused."""
+    from mps_materials.fluid import NewtonianFluid
+    from mps_scenarios import hydrostatic
+
+    class PlainFluid(NewtonianFluid):
+        periodic_ready = False
+
+    params = hydrostatic.Params(l0=0.01, periodic=True)
+    scene = hydrostatic.build_scene(params)
+    water = scene.materials[0]
+    scene.materials = [PlainFluid(water.name, dict(water.values))]
+    from multiphase_mps.config import SolverConfig
+    from multiphase_mps.integrator import Simulation
+
+    with pytest.raises(InputError) as exc:
+        Simulation(scene, SolverConfig())
+    assert exc.value.field == "periodic" and water.name in str(exc.value)

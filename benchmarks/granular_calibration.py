@@ -4,8 +4,13 @@
 
 1. **Critical tilt** (scenario ``inclined_plane``): for each scaling (``paper``, ``coulomb``), each
    ``mu`` and each dimension, the tilt is bisected between a resting and a sliding run (the
-   scenario's own judgement: 99th-percentile speed of the central third under 0.01 sqrt(g l0)),
+   scenario's own judgement: 99th-percentile speed under 0.01 sqrt(g l0) over its last 0.2 s),
    to a bracket of ``--tilt-tol`` degrees. Reported with the prediction ``atan(mu_eff)``.
+   ``--layer periodic`` (the default since session 26): an infinite layer, periodic along the
+   slope (3D: and across it), 10 rows deep and :data:`PERIODIC_ROWS` long, run 2 s and judged
+   whole; the material's threshold. ``--layer finite``: the layer of 240 rows with a free
+   down-slope face on a floor twice as long, run 1 s and judged on its central third (the
+   report until session 25), whose face fails first near the threshold.
 2. **Angle of repose** (scenario ``cargo_dump``): mu 0.1 to 0.4, both drop heights, three seeds
    (jitter 0.05 l0) each: mean and spread of the mean flank angle, with the paper's 22.3 deg
    (mu 0.1, low drop) beside it.
@@ -27,6 +32,8 @@ import numpy as np
 from multiphase_mps.run import simulate
 
 MAX_TILT = 75.0  # [deg] the scenario allows up to 80
+#: the periodic layer's length (the period) in rows along the slope; 5 rows across it in 3D
+PERIODIC_ROWS = 40
 PAPER_REPOSE = {"mu": 0.1, "drop_height": 0.17, "angle_deg": 22.3, "dem_angle_deg": 22.5}
 
 
@@ -38,7 +45,8 @@ def run(scenario: str, overrides: dict) -> dict:
     return {"status": "completed", "wall_time_s": res.wall_time, **res.metrics}
 
 
-def critical_tilt(mu: float, scaling: str, dim: int, l0: float, end_time: float, tol: float, log) -> dict:
+def critical_tilt(mu: float, scaling: str, dim: int, l0: float, end_time: float, tol: float, log,
+                  layer: str = "periodic") -> dict:
     """Bisect the tilt between rest and sliding; returns the bracket and the runs made."""
     from mps_materials.granular import shear_neighbour_factors
 
@@ -53,6 +61,11 @@ def critical_tilt(mu: float, scaling: str, dim: int, l0: float, end_time: float,
             "layer_depth": 10 * l0, "layer_length": 240 * l0, "floor_length": 480 * l0}
     if dim == 3:
         base["depth"] = 4 * l0
+    if layer == "periodic":  # no face at all: an infinite layer
+        base.update(periodic="true", layer_length=PERIODIC_ROWS * l0)
+        del base["floor_length"]
+        if dim == 3:
+            base["depth"] = 5 * l0  # a period must be longer than 2 re = 4.2 l0
     runs = []
 
     def state(tilt):
@@ -70,7 +83,7 @@ def critical_tilt(mu: float, scaling: str, dim: int, l0: float, end_time: float,
         lo, hi = hi, min(hi + 6.0, MAX_TILT)
         resting = state(hi)
     if resting:  # no slide up to the largest tilt: report it, do not bisect a bracket that is not one
-        return {"mu": mu, "scaling": scaling, "dim": dim, "l0": l0, "rest_below_deg": hi,
+        return {"mu": mu, "scaling": scaling, "dim": dim, "l0": l0, "layer": layer, "rest_below_deg": hi,
                 "slide_above_deg": None, "critical_tilt_deg": None, "predicted_deg": guess,
                 "mu_eff_predicted": mu_eff, "runs": runs}
     while hi - lo > tol:
@@ -79,7 +92,7 @@ def critical_tilt(mu: float, scaling: str, dim: int, l0: float, end_time: float,
             lo = mid
         else:
             hi = mid
-    return {"mu": mu, "scaling": scaling, "dim": dim, "l0": l0, "rest_below_deg": lo,
+    return {"mu": mu, "scaling": scaling, "dim": dim, "l0": l0, "layer": layer, "rest_below_deg": lo,
             "slide_above_deg": hi, "critical_tilt_deg": 0.5 * (lo + hi),
             "predicted_deg": guess, "mu_eff_predicted": mu_eff, "runs": runs}
 
@@ -112,6 +125,8 @@ def main() -> None:
     ap.add_argument("--scalings", default="coulomb,paper")
     ap.add_argument("--dims", default=None, help="2 or 2,3 (default: 2,3; --quick: 2)")
     ap.add_argument("--skip-tilt", action="store_true")
+    ap.add_argument("--layer", choices=("periodic", "finite"), default="periodic",
+                    help="the critical tilt's layer: infinite (periodic) or with a free face")
     ap.add_argument("--skip-dumps", action="store_true")
     a = ap.parse_args()
     mus = [float(m) for m in a.mu.split(",")]
@@ -128,7 +143,8 @@ def main() -> None:
             for mu in mus:
                 log(f"critical tilt: {scaling}, mu {mu}, {dim}D")
                 tilts.append(critical_tilt(mu, scaling, dim, l0_tilt if dim == 2 else 2 * l0_tilt,
-                                           1.0, a.tilt_tol, log))
+                                           2.0 if a.layer == "periodic" else 1.0, a.tilt_tol, log,
+                                           a.layer))
     seeds = (0,) if a.quick else (0, 1, 2)
     l0_dump = 0.01 if a.quick else 0.2 / 42
     dumps = []
@@ -139,11 +155,13 @@ def main() -> None:
     report = {"critical_tilt": tilts, "repose": dumps, "paper": PAPER_REPOSE, "quick": a.quick,
               "wall_time_s": time.perf_counter() - t0}
     (out / "calibration.json").write_text(json.dumps(report, indent=1))
-    lines = ["| scaling | dim | mu | critical tilt [deg] | atan(mu_eff) [deg] |", "|---|---|---|---|---|"]
+    lines = ["| scaling | dim | layer | mu | critical tilt [deg] | atan(mu_eff) [deg] |",
+             "|---|---|---|---|---|---|"]
     for r in tilts:
         bracket = (f"{r['rest_below_deg']:.1f} to {r['slide_above_deg']:.1f}" if r["slide_above_deg"]
                    is not None else f"at rest up to {r['rest_below_deg']:.0f}")
-        lines.append(f"| {r['scaling']} | {r['dim']}D | {r['mu']} | {bracket} | {r['predicted_deg']:.1f} |")
+        lines.append(f"| {r['scaling']} | {r['dim']}D | {r['layer']} | {r['mu']} | {bracket} | "
+                     f"{r['predicted_deg']:.1f} |")
     lines += ["", "| drop [m] | mu | angle of repose [deg], mean (std) | seeds |", "|---|---|---|---|"]
     for r in dumps:
         m, s = r["angle_mean_deg"], r["angle_std_deg"]

@@ -15,6 +15,16 @@ layer: at rest if its 99th-percentile speed over the last ``judge_window`` secon
 acceleration (a line fit after ``settle_time``; for a launched layer only while it still slides,
 faster than ``LAUNCH_FIT_FLOOR`` times its launch speed: ``acceleration_fit_s``).
 
+``periodic = true``: an infinite layer, the standard set-up for the threshold of a granular layer
+on a slope (e.g. Silbert et al. 2001, Phys. Rev. E 64:051302). The scene is periodic along the
+slope with period ``layer_length`` (3D: across it too, with period ``depth``, and no side walls),
+the layer fills the period over a floor of the same length, and there is no end wall and no free
+face. A finite layer's down-slope face takes the isotropic PPE pressure's thrust
+rho g h^2 / 2, which its basal margin holds only over h / (2 (mu - sin(alpha))) of its length:
+near the threshold the face fails first and the failure runs back through the layer
+(docs/grains.md, "Session 20"), so a finite layer's critical tilt lies under the material's. The
+periodic layer has no face, and the whole layer is judged.
+
 ``mu_eff``, the Coulomb coefficient the equations predict, is ``mu`` for the ``coulomb`` scaling
 and ``K_wall mu`` (3 in 2D) for ``paper`` (see ``mps_materials.granular``); both are in the
 metrics next to the measured values. The calibration report (``benchmarks/granular_calibration.py``)
@@ -28,8 +38,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from multiphase_mps import InputError, ParticleBlock, Probe, RunParams, Scene, param
-from multiphase_mps.geometry import block, jitter
+from multiphase_mps.geometry import block, jitter, periodic_floor
 from multiphase_mps.operators import MATERIAL
+from multiphase_mps.scene import WallBlock
 
 from .common import (OVERBURDENS, domain_around, fall_velocity, load_material, require_resolution,
                      script_main, tank_walls)
@@ -59,10 +70,15 @@ class Params(RunParams):
                         choices=("step", "tent"), optional=True)
     tilt_deg: float = param(10.0, "deg", "tilt alpha of the floor", lo=0.0, hi=80.0)
     initial_speed: float = param(0.0, "m/s", "initial down-slope speed of the layer", lo=0.0, hi=20.0)
-    layer_length: float = param(0.2, "m", "length of the layer along the slope", lo=0.0, lo_open=True, hi=100.0)
+    layer_length: float = param(0.2, "m", "length of the layer along the slope (the period if "
+                                "periodic)", lo=0.0, lo_open=True, hi=100.0)
     layer_depth: float = param(0.05, "m", "depth of the layer normal to the floor", lo=0.0, lo_open=True, hi=100.0)
     floor_length: float = param(0.5, "m", "length of the floor", lo=0.0, lo_open=True, hi=1000.0)
-    depth: float = param(0.02, "m", "depth across the slope (3D only)", lo=0.0, lo_open=True, hi=100.0)
+    depth: float = param(0.02, "m", "depth across the slope (3D only; the period across it if "
+                         "periodic)", lo=0.0, lo_open=True, hi=100.0)
+    periodic: bool = param(False, "", "an infinite layer: periodic along the slope (3D: and across "
+                           "it), no end walls, no free face; floor_length is then not used",
+                           type=bool)
     side_wall_friction: float = param(1.0, "", "factor on the grains' wall friction against the "
                                       "two side walls (3D only; 0: smooth sides, plane strain)",
                                       lo=0.0, hi=10.0)
@@ -73,7 +89,7 @@ class Params(RunParams):
 
     def __post_init__(self):
         super().__post_init__()
-        if self.layer_length >= self.floor_length:
+        if not self.periodic and self.layer_length >= self.floor_length:
             raise InputError("layer_length", f"got {self.layer_length:g} m: allowed (0, "
                              f"{self.floor_length:g}) m (shorter than the floor, to leave room to slide)")
         if self.settle_time >= self.end_time:
@@ -101,13 +117,23 @@ def build_scene(p: Params) -> Scene:
     dim, l0 = p.dim, p.l0
     require_resolution(l0, p.layer_depth, "layer depth", minimum=10)
     if dim == 3:
-        require_resolution(l0, p.depth, "depth across the slope", minimum=4)
+        # a periodic axis must be longer than 2 re = 4.2 l0
+        require_resolution(l0, p.depth, "depth across the slope", minimum=5 if p.periodic else 4)
+    if p.periodic:
+        require_resolution(l0, p.layer_length, "layer length (the period)", minimum=5)
+        for name, length in (("layer_length", p.layer_length), ("depth", p.depth)):
+            if name == "depth" and dim == 2:
+                continue
+            if abs(length / l0 - round(length / l0)) > 1e-6:
+                raise InputError(name, f"got {length:g} m: a periodic layer's {name} must be a whole "
+                                       f"number of l0 = {l0:g} m (the lattice tiles the period)")
     mat = _material(p)
     a = math.radians(p.tilt_deg)
     g_dir = np.zeros(dim)
     g_dir[0], g_dir[-1] = math.sin(a), -math.cos(a)
     lo = np.zeros(dim)
-    hi = np.array([p.floor_length] + ([p.depth] if dim == 3 else []) + [p.layer_depth + 4 * l0])
+    floor_length = p.layer_length if p.periodic else p.floor_length
+    hi = np.array([floor_length] + ([p.depth] if dim == 3 else []) + [p.layer_depth + 4 * l0])
     l_hi = hi.copy()
     l_hi[0], l_hi[-1] = p.layer_length, p.layer_depth
     x = jitter(block(lo, l_hi, l0), p.jitter * l0, p.seed)
@@ -119,6 +145,8 @@ def build_scene(p: Params) -> Scene:
         arr = sim.state.arrays
         r = arr["kind"] == MATERIAL
         xs, vs = arr["x"][r], arr["v"][r]
+        if p.periodic:  # an infinite layer has no ends: all of it
+            return vs
         return vs[np.abs(xs[:, 0] - np.median(xs[:, 0])) < p.layer_length / 6]
 
     def central_velocity(sim):
@@ -129,24 +157,40 @@ def build_scene(p: Params) -> Scene:
         vs = central(sim)
         return float(np.percentile(np.linalg.norm(vs, axis=1), 99)) if len(vs) else 0.0
 
-    tank = tank_walls(lo, hi, l0)
-    if dim == 3 and p.side_wall_friction != 1.0:
-        # the particles beside the layer, across the slope (corners under them included)
-        beside = (tank.x[:, 1] < lo[1]) | (tank.x[:, 1] > hi[1])
-        tank.friction = np.where(beside, p.side_wall_friction, 1.0)
-    U = max(fall_velocity(p.layer_depth), p.initial_speed,
-            math.sqrt(2 * 9.81 * max(math.sin(a), 0.0) * p.floor_length))
+    if p.periodic:
+        fx, fkind, fsolids = periodic_floor(hi[:-1], l0)
+        walls = [WallBlock("floor", fx, fkind, solids=fsolids)]
+        domain = domain_around(lo, hi, l0, headroom=p.layer_depth)
+        for ax in range(dim - 1):  # exactly one period along the slope (and across it)
+            domain[0][ax], domain[1][ax] = 0.0, hi[ax]
+        # nothing stops an infinite layer: free sliding over the whole run bounds its speed
+        U = max(fall_velocity(p.layer_depth), p.initial_speed,
+                9.81 * max(math.sin(a), 0.0) * p.end_time)
+        basis = "max of sqrt(2 g depth), the initial speed and g sin(alpha) end_time"
+    else:
+        tank = tank_walls(lo, hi, l0)
+        if dim == 3 and p.side_wall_friction != 1.0:
+            # the particles beside the layer, across the slope (corners under them included)
+            beside = (tank.x[:, 1] < lo[1]) | (tank.x[:, 1] > hi[1])
+            tank.friction = np.where(beside, p.side_wall_friction, 1.0)
+        walls = [tank]
+        domain = domain_around(lo, hi, l0, headroom=p.layer_depth)
+        U = max(fall_velocity(p.layer_depth), p.initial_speed,
+                math.sqrt(2 * 9.81 * max(math.sin(a), 0.0) * p.floor_length))
+        basis = "max of sqrt(2 g depth), the initial speed and sqrt(2 g sin(alpha) floor_length)"
     return Scene(
         name=NAME, dim=dim, l0=l0, materials=[mat],
         blocks=[ParticleBlock(mat.name, x, "layer", v=v0)],
-        walls=[tank],
-        domain=domain_around(lo, hi, l0, headroom=p.layer_depth),
+        walls=walls,
+        domain=domain,
         velocity_scale=U,
-        velocity_scale_basis="max of sqrt(2 g depth), the initial speed and sqrt(2 g sin(alpha) floor_length)",
+        velocity_scale_basis=basis,
         gravity_direction=tuple(g_dir),
+        periodic=tuple([True] * (dim - 1) + [False]) if p.periodic else None,
         probes=[Probe("central_velocity", central_velocity, every=0.0),
                 Probe("central_p99_speed", central_p99, every=0.0)],
-        info={"central_third_of": p.layer_length},
+        info={"central_third_of": None if p.periodic else p.layer_length,
+              "periodic": bool(p.periodic)},
     )
 
 

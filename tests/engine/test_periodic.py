@@ -185,3 +185,25 @@ def test_a_material_without_periodic_support_is_refused_in_a_periodic_scene():
     with pytest.raises(InputError) as exc:
         Simulation(scene, SolverConfig())
     assert exc.value.field == "periodic" and water.name in str(exc.value)
+
+
+def test_an_infinite_layer_with_a_period_of_a_fraction_of_l0_is_refused():
+    with pytest.raises(InputError) as exc:
+        simulate("inclined_plane", {"l0": "0.01", "periodic": "true", "layer_length": "0.205",
+                                    "layer_depth": "0.1"}, out=None, progress=False,
+                 log=lambda *a, **k: None)
+    assert exc.value.field == "layer_length"
+
+
+def test_an_infinite_layer_has_no_end_walls_and_spans_its_period():
+    """The periodic inclined plane: the layer and its floor tile one period, no other wall."""
+    from mps_scenarios import inclined_plane
+
+    scene = inclined_plane.build_scene(inclined_plane.Params(l0=0.01, periodic=True, layer_length=0.2,
+                                                             layer_depth=0.1, dim=3, depth=0.05))
+    assert scene.periodic == (True, True, False)
+    assert [w.name for w in scene.walls] == ["floor"]
+    lo, hi = scene.domain
+    assert lo[:2].tolist() == [0.0, 0.0] and hi[:2].tolist() == pytest.approx([0.2, 0.05])
+    x = scene.blocks[0].x
+    assert len(x) == 20 * 5 * 10 and len(scene.walls[0].x) == 20 * 5 * 3

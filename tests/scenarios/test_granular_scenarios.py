@@ -142,6 +142,39 @@ def test_coulomb_scaling_holds_the_layer_below_atan_mu_and_lets_it_slide_above(m
     assert above["state"] == "sliding"
 
 
+@functools.lru_cache(maxsize=None)
+def _infinite(mu, tilt, dim=2, end_time=1.5):
+    """An infinite layer (``periodic=true``): 10 rows deep, a period of 20 rows along the slope
+    (3D: 5 across it), no face and no end wall, judged whole over its last 0.2 s."""
+    extra = {"depth": 0.05} if dim == 3 else {}
+    res = _run("inclined_plane", mu=mu, scaling="coulomb", tilt_deg=round(tilt, 3), l0=0.01,
+               layer_depth=0.1, layer_length=0.2, periodic="true", end_time=end_time, dim=dim,
+               **extra)
+    return res.metrics
+
+
+@pytest.mark.parametrize("mu, dim", [
+    (0.2, 2),
+    pytest.param(0.4, 2, marks=pytest.mark.slow),
+    pytest.param(0.2, 3, marks=pytest.mark.slow),
+    pytest.param(0.4, 3, marks=pytest.mark.slow),
+])
+def test_an_infinite_layer_rests_and_slides_within_2_degrees_of_atan_mu(mu, dim):
+    """The issue's "with the coulomb scaling the critical tilt is within 2 degrees of atan(mu)",
+    on the layer that has no face (the finite layer's face fails first, test above): at rest
+    1.5 deg under atan(mu), sliding 1.9 deg over it, so the threshold lies within 2 deg of it.
+    Measured (session 26, 2 s runs): at mu 0.2 rest at 11.0, sliding from 12.0 deg (atan 11.31;
+    the layer accelerates at 0.19, 0.35 and 0.58 m/s^2 at 12, 13 and 14 deg against Coulomb's
+    0.12, 0.30 and 0.47); at mu 0.4 rest at 23.5, sliding at 24.0 (atan 21.80): the tent column
+    holds mu / cos(alpha) of the normal stress, so an infinite layer yields at sin(alpha) = mu,
+    23.58 deg (docs/grains.md)."""
+    critical = math.degrees(math.atan(mu))
+    below = _infinite(mu, critical - 1.5, dim)
+    assert below["state"] == "rest", below["central_p99_speed_last_window"]
+    above = _infinite(mu, critical + 1.9, dim)
+    assert above["state"] == "sliding", above["central_p99_speed_last_window"]
+
+
 def test_a_sliding_layer_accelerates_as_coulombs_law_says():
     """Above the threshold (2.5 deg) the central third accelerates at g (sin(alpha) - mu cos(alpha))
     = 0.44 m/s^2, within 25 %: 0.37 when written (session 20; the run of the test above)."""

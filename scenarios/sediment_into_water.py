@@ -35,9 +35,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from multiphase_mps import InputError, ParticleBlock, Probe, Scene, param
-from multiphase_mps.geometry import block, jitter
+from multiphase_mps.geometry import block, jitter, periodic_floor
 from multiphase_mps.operators import MATERIAL
 from multiphase_mps.pile import repose, speed_stats, surface_profile
+from multiphase_mps.scene import WallBlock
 
 from mps_materials.drag_kernels import richardson_zaki_exponent, terminal_velocity
 
@@ -90,6 +91,8 @@ class Params(ApparatusParams):
                                      "(suspension)", lo=0.0, lo_open=True, hi=100.0)
     concentration: float = param(0.1, "", "share of the suspension's sites holding a grain "
                                  "(suspension)", lo=0.0, lo_open=True, hi=0.5)
+    periodic: bool = param(False, "", "the suspension without side walls: periodic along the "
+                           "horizontal axes with period width (suspension)", type=bool)
     material: str = param("sand_1mm", "", "the grains (a granular material with grain_diameter > 0)")
     mu: float = param(None, "", "override of the grains' friction coefficient", lo=0.0, hi=10.0,
                       optional=True)
@@ -173,6 +176,17 @@ def _suspension_scene(p: Params, grains, water) -> Scene:
     def suspension_top(sim):
         return top_height(sim.state.arrays)
 
+    domain = domain_around(lo, hi, p.l0, headroom=p.water_height)
+    if p.periodic:  # no side walls: a floor tiling one period, the domain exactly that period
+        if abs(p.width / p.l0 - round(p.width / p.l0)) > 1e-6:
+            raise InputError("width", f"got {p.width:g} m: a periodic suspension's width must be a "
+                                      f"whole number of l0 = {p.l0:g} m (the lattice tiles the period)")
+        fx, fkind, fsolids = periodic_floor(hi[:-1], p.l0)
+        walls = [WallBlock("floor", fx, fkind, solids=fsolids)]
+        domain[0][:-1], domain[1][:-1] = 0.0, hi[:-1]
+    else:
+        walls = [tank_walls(lo, hi, p.l0)]
+
     band = {"step": None}
 
     def interior(sim, population):
@@ -189,8 +203,9 @@ def _suspension_scene(p: Params, grains, water) -> Scene:
         name=NAME, dim=dim, l0=p.l0, materials=[grains, water],
         blocks=[ParticleBlock(grains.name, x[grain], "suspended grains"),
                 ParticleBlock(water.name, x[~grain], "water")],
-        walls=[tank_walls(lo, hi, p.l0)],
-        domain=domain_around(lo, hi, p.l0, headroom=p.water_height), escape_above=float(hi[-1]),
+        walls=walls,
+        domain=domain, escape_above=float(hi[-1]),
+        periodic=tuple([True] * (dim - 1) + [False]) if p.periodic else None,
         velocity_scale=fall_velocity(p.water_height),
         velocity_scale_basis=f"sqrt(2 g H), H = water height {p.water_height:g} m",
         probes=[Probe("suspension_top", suspension_top, every=0.01),
@@ -319,7 +334,7 @@ def _suspension_metrics(result) -> dict:
     w = settling_speed(t, top)
     a = sim.state.arrays
     rows = a["kind"] == MATERIAL
-    x, mat = a["x"][rows], a["mat"][rows]
+    x, mat = sim.wrapped(a["x"])[rows], a["mat"][rows]
     zg, zw = x[mat == 0, -1], x[mat == 1, -1]
     lo, hi = sim.scene.info["tank_lo"], sim.scene.info["tank_hi"]
     inner = interior_settling(result.probes)

@@ -28,8 +28,11 @@ def run(**sets):
 
 
 @pytest.mark.slow
-def test_suspension_settles_at_the_richardson_zaki_speed():
-    m = run(layout="suspension", l0=0.005, end_time=2)
+@pytest.mark.parametrize("periodic", ["false", "true"])
+def test_suspension_settles_at_the_richardson_zaki_speed(periodic):
+    """Also without side walls (``periodic=true``: session 26, -1.6 % at the top and -0.5 % in
+    the interior, against -2.0 and +3.1 % with the walls in session 17)."""
+    m = run(layout="suspension", l0=0.005, end_time=2, periodic=periodic)
     assert abs(m["relative_error"]) <= 0.20  # the issue's bound, on the top
     assert abs(m["interior_relative_error"]) <= 0.20  # and on the grains below it
     # continuity in the closed tank: the water's counterflow carries back the volume the grains
@@ -115,10 +118,20 @@ def test_the_dump_fills_the_tank_with_water_and_the_container_with_sand():
     assert "granular.drag" in sim.plan.keys() and "buoyancy_correction" in sim.plan.engine_terms
 
 
+def test_the_periodic_suspension_has_a_floor_and_no_side_walls():
+    _mod, p, sim = prepare("sediment_into_water", {"layout": "suspension", "l0": "0.01",
+                                                   "periodic": "true"})
+    assert sim.scene.periodic == (True, False) and sim.period.tolist() == [0.1, 0.0]
+    assert [w.name for w in sim.scene.walls] == ["floor"]
+    a = sim.state.arrays
+    assert np.sum(a["kind"] == MATERIAL) == 10 * 20  # the whole 0.1 m x 0.2 m column, both phases
+
+
 @pytest.mark.parametrize("sets, field", [
     ({"water_depth": "0.24"}, "water_depth"),  # up to the container floor
     ({"layout": "pile"}, "layout"),
     ({"layout": "suspension", "suspension_height": "0.3"}, "suspension_height"),
+    ({"layout": "suspension", "periodic": "true", "l0": "0.005", "width": "0.1025"}, "width"),
     ({"mu": "-1"}, "mu"),
 ])
 def test_bad_layouts_are_refused_before_compute(sets, field):

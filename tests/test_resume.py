@@ -103,6 +103,12 @@ def test_sigterm_stops_between_steps_with_a_checkpoint_and_resumes_exactly(tmp_p
     ("cargo_dump", {"material": "grains_mu02", "l0": "0.01", "end_time": "0.12", "frame_dt": "0.04"}, 31),
     # an accumulating probe (PressureAverager): its time average must survive the resume
     ("hydrostatic", {"l0": "0.02", "end_time": "0.3", "settle_time": "0.1", "frame_dt": "0.1"}, 40),
+    # a periodic scene: unwrapped positions, wrapped frames with their image counts, a layer
+    # that crosses the seam (sliding at 14 deg)
+    ("inclined_plane", {"periodic": "true", "l0": "0.01", "layer_length": "0.2",
+                        "layer_depth": "0.1", "tilt_deg": "14", "scaling": "coulomb",
+                        "end_time": "0.3", "frame_dt": "0.1", "settle_time": "0.1",
+                        "initial_speed": "1.0"}, 90),
 ])
 def test_resume_in_process_keeps_term_stores_and_probe_averages(tmp_path, scenario, sets, stop_at):
     quiet = dict(progress=False, log=lambda *a, **k: None)

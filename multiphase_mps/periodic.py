@@ -2,10 +2,10 @@
 
 A scene may be periodic along some axes (``Scene.periodic``): the domain's extent ``L`` along such
 an axis is one period, and a particle leaving through one side re-enters through the other. The
-standard minimum-image convention of particle simulation (Allen & Tildesley, *Computer Simulation
-of Liquids*, 2nd ed. 2017, section 1.6.2): a pair's separation along a periodic axis is the one
-of the nearest image, ``d - L round(d / L)``, valid while ``L > 2 re`` (no particle sees two
-images of another).
+standard minimum-image convention of particle simulation (Allen & Tildesley, *Computer
+Simulation of Liquids*, 2nd ed. 2017, on periodic boundary conditions): a pair's separation
+along a periodic axis is the one of the nearest image, ``d - L round(d / L)``, valid while
+``L > 2 re`` (no particle sees two images of another).
 
 How the engine uses it:
 

@@ -269,8 +269,8 @@ def accumulated_weight(x, kind, mat, is_granular_mat, weight_of_mat, start, nbr,
     g = float(np.linalg.norm(gravity))
     g_hat = gravity / g
     frame = _frame(g_hat)
-    if period is not None:
-        x_unwrapped, (x, _image) = x, wrap(x, origin, period)
+    if period is not None:  # heights and offsets of the wrapped positions; links by nearest image
+        x = wrap(x, origin, period)[0]
     h = np.ascontiguousarray(-(x @ g_hat))
     s = np.ascontiguousarray(x @ frame.T)
     is_grain = (kind == gk.MATERIAL) & is_granular_mat[mat]
@@ -280,8 +280,7 @@ def accumulated_weight(x, kind, mat, is_granular_mat, weight_of_mat, start, nbr,
     if v is None:
         v = np.zeros_like(x)
     gk.column_links(h, s, x, v, kind, is_grain, start, nbr, r_window, COLUMN_GAP * l0,
-                    COLUMN_CONTACT_SPEED * np.sqrt(g * l0), up, rise, g_hat, frame,
-                    None if period is None else period)
+                    COLUMN_CONTACT_SPEED * np.sqrt(g * l0), up, rise, g_hat, frame, period)
     query = np.flatnonzero(is_grain | (kind == gk.WALL))
     if period is None:
         top = np.array(h)  # heights of the column tops; only grains and walls are used
@@ -293,7 +292,9 @@ def accumulated_weight(x, kind, mat, is_granular_mat, weight_of_mat, start, nbr,
         # can be used
         above = np.zeros(x.shape[0])
         gk.column_heights(up, rise, above)
-        top = h + above
+        # a top summed link by link lands on the top grain's own height only to round-off, and
+        # the window includes the grain at its top: a margin of 1e-9 l0 keeps it in
+        top = h + above + 1e-9 * l0
     src = np.flatnonzero(is_grain)
     w = weight_of_mat[mat[src]]
     if ambient_density is not None:

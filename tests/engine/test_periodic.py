@@ -207,3 +207,39 @@ def test_an_infinite_layer_has_no_end_walls_and_spans_its_period():
     assert lo[:2].tolist() == [0.0, 0.0] and hi[:2].tolist() == pytest.approx([0.2, 0.05])
     x = scene.blocks[0].x
     assert len(x) == 20 * 5 * 10 and len(scene.walls[0].x) == 20 * 5 * 3
+
+
+@pytest.mark.parametrize("column", ["step", "tent"])
+def test_accumulated_weight_is_the_same_beside_the_seam_as_inside(column):
+    """Eq. 8 on a periodic lattice under gravity tilted by 10 deg (the infinite layer's frame):
+    the lattice is invariant under a shift along the period, so every grain of a row carries the
+    same column weight, those whose column crosses the seam included (without the copies one
+    period away their columns would end at the seam)."""
+    from mps_materials.granular import accumulated_weight
+
+    l0, length, depth, rho, g = 0.01, 0.2, 0.1, 1000.0, 9.81
+    lat = lattice_constants(2, l0)
+    grains = block([0.0, 0.0], [length, depth], l0)
+    floor, floor_kind, _ = periodic_floor([length], l0)
+    x = np.concatenate([grains, floor])
+    x[: len(grains): 3, 0] += length  # some unwrapped
+    kind = np.concatenate([np.zeros(len(grains), np.int8), floor_kind])
+    mat = np.concatenate([np.zeros(len(grains), np.int32), np.ones(len(floor), np.int32)])
+    period = np.array([length, 0.0])
+    nl = NeighborList(lat.re, period=period, origin=np.zeros(2))
+    nl.build(x)
+    a = np.radians(10.0)
+    gravity = g * np.array([np.sin(a), -np.cos(a)])
+    out = np.zeros(len(x))
+    accumulated_weight(x, kind, mat, np.array([True, False]), np.array([rho * g, 0.0]), nl.start,
+                       nl.j, gravity, l0, 0.65, out, column=column, period=period,
+                       origin=np.zeros(2))
+    p_h = out[: len(grains)]
+    rows = np.round(grains[:, 1] / l0 - 0.5).astype(int)
+    for r in range(rows.max() + 1):
+        row = p_h[rows == r]
+        np.testing.assert_allclose(row, row[0], rtol=1e-9)  # the window sums round off
+    # and the columns are whole: the base row carries about the nine rows above it per row
+    # crossed along gravity (tent: (R - z) / cos(alpha), the vertical overburden)
+    base = p_h[rows == 0][0] / (rho * g)
+    assert base > 8.5

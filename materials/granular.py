@@ -300,14 +300,21 @@ def accumulated_weight(x, kind, mat, is_granular_mat, weight_of_mat, start, nbr,
     if ambient_density is not None:
         w = w - g * ambient_density[src]
     src_s, src_h = s[src], h[src]
-    if period is not None:  # every grain also one period away across each periodic axis
+    if period is not None and len(src):
+        # every grain also as many periods away across each periodic axis as a column can lean
+        # across: under a tilted gravity a column runs along g_hat and drifts sideways by its
+        # height times the tilt, which may span several periods of a short, deep layer
+        height = float(x[src, -1].max() - x[src, -1].min()) + 2.0 * l0
         for ax in np.flatnonzero(period > 0.0):
+            lean = height * abs(g_hat[ax]) / max(abs(g_hat[-1]), 1e-12)
+            reach = 1 + int(np.ceil(lean / period[ax]))
             shift = np.zeros(x.shape[1])
             shift[ax] = period[ax]
             ds, dh = frame @ shift, -(shift @ g_hat)
-            src_s = np.concatenate([src_s, src_s + ds, src_s - ds])
-            src_h = np.concatenate([src_h, src_h + dh, src_h - dh])
-            w = np.concatenate([w, w, w])
+            ks = [0] + [sign * k for k in range(1, reach + 1) for sign in (1, -1)]
+            src_s = np.concatenate([src_s + k * ds for k in ks])
+            src_h = np.concatenate([src_h + k * dh for k in ks])
+            w = np.concatenate([w] * len(ks))
     vals = np.empty(query.shape[0])
     tent = column == "tent"
     half_width = l0 if tent else r_window

@@ -65,7 +65,13 @@ def periodic_floor(lengths, l0: float, layers: int = WALL_LAYERS):
     hi[:-1] = lengths
     x = block(lo, hi, l0)
     kind = np.where(x[:, -1] > -l0, WALL, DUMMY).astype(np.int8)
-    return x, kind, [(lo, hi)]
+    # the solid box reaches ``layers`` l0 past the seams: they are not faces of the floor, and a
+    # box face there would let a particle sunk into the floor beside a seam pass the wall checks
+    # (which measure the depth to the nearest face); wrapped positions never reach that far
+    solid_lo, solid_hi = lo.copy(), hi.copy()
+    solid_lo[:-1] -= layers * l0
+    solid_hi[:-1] += layers * l0
+    return x, kind, [(solid_lo, solid_hi)]
 
 
 def open_tank(lo, hi, l0: float, layers: int = WALL_LAYERS):

@@ -55,6 +55,12 @@ def wrap(x: np.ndarray, lo: np.ndarray, period: np.ndarray | None):
     on = period > 0.0
     image = np.zeros(x.shape, dtype=np.int64)
     image[:, on] = np.floor((x[:, on] - lo[on]) / period[on]).astype(np.int64)
+    # floor() of a quotient rounded up lands a position a few ulp below lo (or at lo + L): one
+    # period more or less puts it inside [lo, lo + L)
+    for ax in np.flatnonzero(on):
+        w = x[:, ax] - image[:, ax] * period[ax]
+        image[w < lo[ax], ax] -= 1
+        image[w >= lo[ax] + period[ax], ax] += 1
     return x - image * period, image
 
 

@@ -110,6 +110,9 @@ class Params(ApparatusParams):
                 raise InputError("suspension_height", f"got {self.suspension_height:g} m: allowed "
                                  f"(0, {self.water_height:g}] m (inside the water)")
             return
+        if self.periodic:
+            raise InputError("periodic", "got true with layout dump: allowed with layout "
+                                         "suspension only (the dump's tank has side walls)")
         # the water's surface stays a particle below the underside of the container floor
         under = self.drop_height - (WALL_CELLS + 1) * self.l0
         if self.water_depth > under:

@@ -71,6 +71,15 @@ def test_nearest_image_and_wrap():
     assert src.tolist() == [0, 1, 1] and xa[2].tolist() == pytest.approx([-0.2, 0.1])
 
 
+def test_wrap_lands_inside_the_period_also_a_few_ulp_below_a_seam():
+    """floor() of a quotient that rounds up would put such a position just below lo."""
+    L = 0.2
+    x = np.array([[np.nextafter(k * L, 0.0), 0.0] for k in range(1, 2000)])
+    xw, image = wrap(x, np.zeros(2), np.array([L, 0.0]))
+    assert (xw[:, 0] >= 0.0).all() and (xw[:, 0] < L).all()
+    np.testing.assert_allclose(xw[:, 0] + image[:, 0] * L, x[:, 0], rtol=0, atol=1e-12)
+
+
 def test_pressure_gradient_across_the_seam_equals_the_gradient_inside():
     """A linear pressure along z on a periodic lattice: each particle's pressure acceleration is
     the same, those beside the seam included (without the nearest image their neighbours across
@@ -243,3 +252,50 @@ def test_accumulated_weight_is_the_same_beside_the_seam_as_inside(column):
     # crossed along gravity (tent: (R - z) / cos(alpha), the vertical overburden)
     base = p_h[rows == 0][0] / (rho * g)
     assert base > 8.5
+
+
+@pytest.mark.parametrize("tilt_deg, period_rows, depth_rows", [(30.0, 5, 20), (10.0, 6, 40)])
+def test_a_column_leaning_across_several_periods_is_counted_whole(tilt_deg, period_rows, depth_rows):
+    """A short period under a deep layer and a tilted gravity: each column leans across more than
+    one period (20 rows at 30 deg drift 11.5 l0 over a period of 5 l0). The periodic column sum
+    equals that of the same layer tiled 13 times without periodicity (its middle copy), grain by
+    grain. With the copies of one period only it was up to 8 rho g l0 low (of 22)."""
+    from mps_materials.granular import accumulated_weight
+
+    l0 = 0.01
+    lat = lattice_constants(2, l0)
+    L, D = period_rows * l0, depth_rows * l0
+    a = np.radians(tilt_deg)
+    gravity = 9.81 * np.array([np.sin(a), -np.cos(a)])
+
+    def layer(copies):
+        xs, kinds = [], []
+        for c in range(-copies, copies + 1):
+            grains = block([0.0, 0.0], [L, D], l0)
+            floor, floor_kind, _ = periodic_floor([L], l0)
+            grains[:, 0] += c * L
+            floor = floor + np.array([c * L, 0.0])
+            xs += [grains, floor]
+            kinds += [np.zeros(len(grains), np.int8), floor_kind]
+        return np.concatenate(xs), np.concatenate(kinds)
+
+    def weights(x, kind, period):
+        mat = np.where(kind == 0, 0, 1).astype(np.int32)
+        nl = NeighborList(lat.re, period=period, origin=np.zeros(2))
+        nl.build(x)
+        out = np.zeros(len(x))
+        accumulated_weight(x, kind, mat, np.array([True, False]), np.array([1000 * 9.81, 0.0]),
+                           nl.start, nl.j, gravity, l0, 0.65, out, period=period,
+                           origin=np.zeros(2))
+        return out
+
+    x1, k1 = layer(0)
+    periodic = weights(x1, k1, np.array([L, 0.0]))
+    xr, kr = layer(6)
+    tiled = weights(xr, kr, None)
+    middle = (xr[:, 0] >= 0.0) & (xr[:, 0] < L)
+    order = lambda x: np.lexsort((np.round(x[:, 1] / l0, 6), np.round(x[:, 0] / l0, 6)))  # noqa: E731
+    i1, i2 = order(x1), order(xr[middle])
+    np.testing.assert_allclose(x1[i1], xr[middle][i2])
+    np.testing.assert_allclose(periodic[i1], tiled[middle][i2], rtol=1e-9, atol=1e-6)
+    assert tiled[middle].max() > 15 * 1000 * 9.81  # deep columns (15 grains): not vacuous

@@ -161,6 +161,7 @@ def test_the_periodic_suspension_has_a_floor_and_no_side_walls():
     ({"layout": "pile"}, "layout"),
     ({"layout": "suspension", "suspension_height": "0.3"}, "suspension_height"),
     ({"layout": "suspension", "periodic": "true", "l0": "0.005", "width": "0.1025"}, "width"),
+    ({"periodic": "true"}, "periodic"),  # the dump has side walls
     ({"mu": "-1"}, "mu"),
 ])
 def test_bad_layouts_are_refused_before_compute(sets, field):

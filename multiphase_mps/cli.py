@@ -85,7 +85,7 @@ def _resume(args, argv, sets, log):
 
 def _cmd_run(args, argv) -> int:
     from .render import render_in_subprocess
-    from .run import simulate
+    from .run import simulate, warning_line
 
     sets = _parse_sets(args.set)
     log = (lambda *a, **k: None) if args.quiet else print
@@ -103,7 +103,7 @@ def _cmd_run(args, argv) -> int:
                        command=["mps"] + list(argv), log=log, checkpoint_wall_s=args.checkpoint_every)
     if args.quiet:  # the log is off, but what the run reports without stopping is not
         for w in res.warnings:
-            print(f"warning: {w['check']}: {w['detail']}; limit: {w['limit']}", file=sys.stderr)
+            print(warning_line(w), file=sys.stderr)
     if args.plot and res.out_dir is not None and res.status != "unstable":
         from . import registry
 

@@ -117,6 +117,11 @@ def materials_table(sim: Simulation) -> list[dict]:
     return rows
 
 
+def warning_line(w: dict) -> str:
+    """One line for a warning of ``summary.json`` → ``warnings`` (the log's and the CLI's)."""
+    return f"warning: {w['check']}: {w['detail']}; limit: {w['limit']}"
+
+
 def geometry_table(sim: Simulation) -> dict:
     """The scene's analytic geometry, for tools that judge the frames (:mod:`.audit`); a periodic
     scene adds ``period``, per engine axis (0 where not periodic): its frames hold the wrapped
@@ -391,8 +396,7 @@ def _execute(mod, scenario, params, sim, out, writer, base, prog: Progress, fres
         res.bulk_volume, warning = {"error": f"bulk volume failed: {exc!r}"}, None
     if warning is not None:
         res.warnings.append(warning)
-        log(f"warning: {warning['check']}: {warning['detail']}; limit: {warning['limit']}; "
-            f"particle ids: {warning['particle_ids']}")
+        log(f"{warning_line(warning)}; particle ids: {warning['particle_ids']}")
     if res.status in ("completed", "stopped at max_steps"):
         try:
             res.metrics = mod.postprocess(res) if hasattr(mod, "postprocess") else {}

@@ -7,7 +7,7 @@ import sys
 import numpy as np
 
 from multiphase_mps import InputError, WallBlock, load_material
-from multiphase_mps.geometry import WALL_LAYERS, open_tank, tank_solids
+from multiphase_mps.geometry import WALL_LAYERS, open_tank, periodic_floor, tank_solids
 from mps_materials.granular import OVERBURDENS  # noqa: F401  (the scenarios' overburden choices)
 
 
@@ -23,6 +23,26 @@ def domain_around(lo, hi, l0: float, headroom: float) -> tuple[np.ndarray, np.nd
     hi = np.asarray(hi, float) + (WALL_LAYERS + 1) * l0
     hi[-1] += headroom
     return lo, hi
+
+
+def periodic_layer(hi, l0: float, headroom: float, fields: tuple[str, ...]):
+    """The walls, domain and periodic flags of a scene periodic along every horizontal axis:
+    a floor tiling one period (``multiphase_mps.geometry.periodic_floor``) and no side wall, the
+    domain exactly ``[0, hi]`` along those axes (``domain_around`` above, ``headroom`` up).
+    ``fields`` names the parameter that sets each horizontal length, for the error that refuses
+    a period that is not a whole number of ``l0`` (the lattice must tile it).
+
+    Returns ``(walls, domain, periodic)`` for the ``Scene``."""
+    hi = np.asarray(hi, float)
+    for name, length in zip(fields, hi[:-1]):
+        if abs(length / l0 - round(length / l0)) > 1e-6:
+            raise InputError(name, f"got {length:g} m: a periodic scene's {name} must be a whole "
+                                   f"number of l0 = {l0:g} m (the lattice tiles the period)")
+    fx, fkind, fsolids = periodic_floor(hi[:-1], l0)
+    domain = domain_around(np.zeros(len(hi)), hi, l0, headroom=headroom)
+    domain[0][:-1], domain[1][:-1] = 0.0, hi[:-1]  # exactly one period
+    return ([WallBlock("floor", fx, fkind, solids=fsolids)], domain,
+            tuple([True] * (len(hi) - 1) + [False]))
 
 
 def require_resolution(l0: float, length: float, what: str, minimum: int = 8) -> None:

@@ -19,13 +19,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from multiphase_mps import InputError, ParticleBlock, Probe, RunParams, Scene, param
+from multiphase_mps import ParticleBlock, Probe, RunParams, Scene, param
 from multiphase_mps.analysis import PressureAverager
-from multiphase_mps.geometry import block, jitter, periodic_floor
-from multiphase_mps.scene import WallBlock
+from multiphase_mps.geometry import block, jitter
 from multiphase_mps.operators import MATERIAL
 
-from .common import domain_around, fall_velocity, material, require_resolution, script_main
+from .common import (domain_around, fall_velocity, material, periodic_layer, require_resolution,
+                     script_main)
 
 NAME = "hydrostatic"
 DESCRIPTION = "a resting water column in an open tank, against p = rho g (h - z)"
@@ -69,22 +69,17 @@ def build_scene(p: Params) -> Scene:
     x = jitter(block(lo, fill_hi, p.l0), p.jitter * p.l0, p.seed)
     water = material(p.material)
     averager = PressureAverager(start=p.settle_time)
-    domain = domain_around(lo, hi, p.l0, headroom=p.tank_height)
     if p.periodic:
-        if abs(p.width / p.l0 - round(p.width / p.l0)) > 1e-6:
-            raise InputError("width", f"got {p.width:g} m: a periodic layer's width must be a whole "
-                                      f"number of l0 = {p.l0:g} m (the lattice tiles the period)")
-        fx, fkind, fsolids = periodic_floor(hi[:-1], p.l0)
-        walls = [WallBlock("floor", fx, fkind, solids=fsolids)]
-        domain[0][:-1], domain[1][:-1] = 0.0, hi[:-1]  # exactly one period
+        walls, domain, periodic = periodic_layer(hi, p.l0, p.tank_height, ("width",) * (dim - 1))
     else:
-        walls = [tank_walls(lo, hi, p.l0)]
+        walls, domain, periodic = ([tank_walls(lo, hi, p.l0)],
+                                   domain_around(lo, hi, p.l0, headroom=p.tank_height), None)
     return Scene(
         name=NAME, dim=dim, l0=p.l0, materials=[water],
         blocks=[ParticleBlock(water.name, x, "column")],
         walls=walls,
         domain=domain, escape_above=float(hi[-1]),
-        periodic=tuple([True] * (dim - 1) + [False]) if p.periodic else None,
+        periodic=periodic,
         velocity_scale=fall_velocity(p.water_height),
         velocity_scale_basis=f"sqrt(2 g H), H = water height {p.water_height:g} m",
         probes=[Probe("max_speed", averager, every=0.0)],

@@ -38,12 +38,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from multiphase_mps import InputError, ParticleBlock, Probe, RunParams, Scene, param
-from multiphase_mps.geometry import block, jitter, periodic_floor
+from multiphase_mps.geometry import block, jitter
 from multiphase_mps.operators import MATERIAL
-from multiphase_mps.scene import WallBlock
 
-from .common import (OVERBURDENS, domain_around, fall_velocity, load_material, require_resolution,
-                     script_main, tank_walls)
+from .common import (OVERBURDENS, domain_around, fall_velocity, load_material, periodic_layer,
+                     require_resolution, script_main, tank_walls)
 
 NAME = "inclined_plane"
 #: a launched layer's deceleration is fitted while its central third is faster than this share
@@ -121,12 +120,6 @@ def build_scene(p: Params) -> Scene:
         require_resolution(l0, p.depth, "depth across the slope", minimum=5 if p.periodic else 4)
     if p.periodic:
         require_resolution(l0, p.layer_length, "layer length (the period)", minimum=5)
-        for name, length in (("layer_length", p.layer_length), ("depth", p.depth)):
-            if name == "depth" and dim == 2:
-                continue
-            if abs(length / l0 - round(length / l0)) > 1e-6:
-                raise InputError(name, f"got {length:g} m: a periodic layer's {name} must be a whole "
-                                       f"number of l0 = {l0:g} m (the lattice tiles the period)")
     mat = _material(p)
     a = math.radians(p.tilt_deg)
     g_dir = np.zeros(dim)
@@ -158,11 +151,8 @@ def build_scene(p: Params) -> Scene:
         return float(np.percentile(np.linalg.norm(vs, axis=1), 99)) if len(vs) else 0.0
 
     if p.periodic:
-        fx, fkind, fsolids = periodic_floor(hi[:-1], l0)
-        walls = [WallBlock("floor", fx, fkind, solids=fsolids)]
-        domain = domain_around(lo, hi, l0, headroom=p.layer_depth)
-        for ax in range(dim - 1):  # exactly one period along the slope (and across it)
-            domain[0][ax], domain[1][ax] = 0.0, hi[ax]
+        walls, domain, periodic = periodic_layer(hi, l0, p.layer_depth,
+                                                 ("layer_length", "depth")[:dim - 1])
         # nothing stops an infinite layer: free sliding over the whole run bounds its speed
         U = max(fall_velocity(p.layer_depth), p.initial_speed,
                 9.81 * max(math.sin(a), 0.0) * p.end_time)
@@ -173,7 +163,7 @@ def build_scene(p: Params) -> Scene:
             # the particles beside the layer, across the slope (corners under them included)
             beside = (tank.x[:, 1] < lo[1]) | (tank.x[:, 1] > hi[1])
             tank.friction = np.where(beside, p.side_wall_friction, 1.0)
-        walls = [tank]
+        walls, periodic = [tank], None
         domain = domain_around(lo, hi, l0, headroom=p.layer_depth)
         U = max(fall_velocity(p.layer_depth), p.initial_speed,
                 math.sqrt(2 * 9.81 * max(math.sin(a), 0.0) * p.floor_length))
@@ -186,7 +176,7 @@ def build_scene(p: Params) -> Scene:
         velocity_scale=U,
         velocity_scale_basis=basis,
         gravity_direction=tuple(g_dir),
-        periodic=tuple([True] * (dim - 1) + [False]) if p.periodic else None,
+        periodic=periodic,
         probes=[Probe("central_velocity", central_velocity, every=0.0),
                 Probe("central_p99_speed", central_p99, every=0.0)],
         info={"central_third_of": None if p.periodic else p.layer_length,

@@ -35,16 +35,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from multiphase_mps import InputError, ParticleBlock, Probe, Scene, param
-from multiphase_mps.geometry import block, jitter, periodic_floor
+from multiphase_mps.geometry import block, jitter
 from multiphase_mps.operators import MATERIAL
 from multiphase_mps.pile import repose, speed_stats, surface_profile
-from multiphase_mps.scene import WallBlock
 
 from mps_materials.drag_kernels import richardson_zaki_exponent, terminal_velocity
 
 from .apparatus import WALL_CELLS, ApparatusParams, build_apparatus, fill_lattice, in_container
-from .common import (domain_around, fall_velocity, granular_material, material, require_resolution,
-                     script_main, tank_walls)
+from .common import (domain_around, fall_velocity, granular_material, material, periodic_layer,
+                     require_resolution, script_main, tank_walls)
 
 NAME = "sediment_into_water"
 DESCRIPTION = "sand dumped into a water-filled tank (or a settling suspension, against Richardson-Zaki)"
@@ -179,16 +178,11 @@ def _suspension_scene(p: Params, grains, water) -> Scene:
     def suspension_top(sim):
         return top_height(sim.state.arrays)
 
-    domain = domain_around(lo, hi, p.l0, headroom=p.water_height)
     if p.periodic:  # no side walls: a floor tiling one period, the domain exactly that period
-        if abs(p.width / p.l0 - round(p.width / p.l0)) > 1e-6:
-            raise InputError("width", f"got {p.width:g} m: a periodic suspension's width must be a "
-                                      f"whole number of l0 = {p.l0:g} m (the lattice tiles the period)")
-        fx, fkind, fsolids = periodic_floor(hi[:-1], p.l0)
-        walls = [WallBlock("floor", fx, fkind, solids=fsolids)]
-        domain[0][:-1], domain[1][:-1] = 0.0, hi[:-1]
+        walls, domain, periodic = periodic_layer(hi, p.l0, p.water_height, ("width",) * (dim - 1))
     else:
-        walls = [tank_walls(lo, hi, p.l0)]
+        walls, domain, periodic = ([tank_walls(lo, hi, p.l0)],
+                                   domain_around(lo, hi, p.l0, headroom=p.water_height), None)
 
     band = {"step": None}
 
@@ -208,7 +202,7 @@ def _suspension_scene(p: Params, grains, water) -> Scene:
                 ParticleBlock(water.name, x[~grain], "water")],
         walls=walls,
         domain=domain, escape_above=float(hi[-1]),
-        periodic=tuple([True] * (dim - 1) + [False]) if p.periodic else None,
+        periodic=periodic,
         velocity_scale=fall_velocity(p.water_height),
         velocity_scale_basis=f"sqrt(2 g H), H = water height {p.water_height:g} m",
         probes=[Probe("suspension_top", suspension_top, every=0.01),

@@ -202,7 +202,9 @@ class Simulation:
                        scene.velocity_scale_basis, material_limits)
         # explicit limits of the viscous term and of the materials' own terms
         self.dt_explicit = min([viscous_dt_limit(self.lattice, self.nu_max), *material_limits.values()])
-        self.speed_bound = config.speed_bound * scene.velocity_scale
+        # the blow-up bound: speed_bound times U, or times the scene's peak speed where its
+        # physics accelerates past U without end (Scene.peak_speed)
+        self.speed_bound = config.speed_bound * (scene.peak_speed or scene.velocity_scale)
         self.collision_distance = np.array(
             [m.values["collision_distance"] for m in self.materials] + [0.0])
         self.restitution = np.array([m.values["restitution"] for m in self.materials] + [0.0])
@@ -612,7 +614,8 @@ class Simulation:
             over = speed2 > self.speed_bound ** 2
             raise SimulationUnstable(
                 "speed", st.step + 1, t_end, a["id"][rows[over]],
-                f"|u| <= {self.cfg.speed_bound:g} U = {self.speed_bound:.4g} m/s",
+                f"|u| <= {self.cfg.speed_bound:g} {'U_peak' if self.scene.peak_speed else 'U'} = "
+                f"{self.speed_bound:.4g} m/s",
                 f"max speed {vmax:.4g} m/s")
         if vmax * st.dt > self.cfg.courant_bound * self.l0:
             over = speed2 * st.dt ** 2 > (self.cfg.courant_bound * self.l0) ** 2

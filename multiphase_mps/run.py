@@ -155,7 +155,10 @@ def _base(scenario, params, sim, overrides, unsafe_dt, command) -> dict:
             "solver": {k: v for k, v in asdict(sim.cfg).items()},
             "lattice": asdict(sim.lattice),
             "velocity_scale": {"value": sim.scene.velocity_scale, "unit": "m/s",
-                               "basis": sim.scene.velocity_scale_basis},
+                               "basis": sim.scene.velocity_scale_basis,
+                               **({} if sim.scene.peak_speed is None else
+                                  {"peak_speed": sim.scene.peak_speed,
+                                   "peak_speed_basis": sim.scene.peak_speed_basis})},
             "geometry": geometry_table(sim),
             # what `mps run --resume DIR` needs to rebuild the same simulation
             "overrides": None if overrides is None else dict(overrides),

@@ -69,8 +69,13 @@ class Scene:
     ----------
     velocity_scale : float
         The a-priori velocity scale U [m/s] (``sqrt(2 g H)``, H the largest fall or column height;
-        method.md section 2 "Time step"); it sets the up-front time-step check and the blow-up
-        bound.
+        method.md section 2 "Time step"); it sets the up-front time-step check, the time step's
+        floor of speed (an adaptive step is ``C l0 / max(U, max |u|)``) and the blow-up bound.
+    peak_speed : float or None
+        The largest speed [m/s] the scene's physics allows when it exceeds U, for a scene that
+        speeds up without end (an infinite layer sliding down a slope, ``g sin(alpha) t``): the
+        blow-up bound is ``speed_bound`` times it instead of U, while the step keeps following
+        the actual speeds. ``None``: U.
     escape_above : float or None
         See the attribute: water thrown over the side walls of an open tank leaves the scene.
     """
@@ -84,6 +89,8 @@ class Scene:
     domain: tuple[np.ndarray, np.ndarray]
     velocity_scale: float
     velocity_scale_basis: str = ""
+    peak_speed: float | None = None
+    peak_speed_basis: str = ""
     gravity: float = 9.81
     #: unit vector of gravity; ``None`` is straight down (-z). A tilted vector stands for a tilted
     #: scene (the inclined plane tilts gravity instead of the floor, so walls stay axis-aligned).
@@ -165,6 +172,10 @@ class Scene:
                                              "straight down (a particle would fall forever)")
         if not (self.velocity_scale > 0 and math.isfinite(self.velocity_scale)):
             raise InputError("velocity_scale", "the a-priori velocity scale must be positive")
+        if self.peak_speed is not None and not (math.isfinite(self.peak_speed)
+                                                and self.peak_speed >= self.velocity_scale):
+            raise InputError("peak_speed", f"got {self.peak_speed!r} m/s: expected a finite speed "
+                                           f"of at least the velocity scale U = {self.velocity_scale:g} m/s")
         self._check_overlap()
 
     def _check_overlap(self) -> None:

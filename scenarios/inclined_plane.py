@@ -153,10 +153,15 @@ def build_scene(p: Params) -> Scene:
     if p.periodic:
         walls, domain, periodic = periodic_layer(hi, l0, p.layer_depth,
                                                  ("layer_length", "depth")[:dim - 1])
-        # nothing stops an infinite layer: free sliding over the whole run bounds its speed
-        U = max(fall_velocity(p.layer_depth), p.initial_speed,
-                9.81 * max(math.sin(a), 0.0) * p.end_time)
-        basis = "max of sqrt(2 g depth), the initial speed and g sin(alpha) end_time"
+        # the step's speed floor is the layer's own (its fall over its depth, the initial speed),
+        # as for the finite layer, so that a layer at rest near its threshold takes the same
+        # step whatever the run's length; nothing stops an infinite layer, and free sliding over
+        # the whole run bounds its speed, which sets only the blow-up bound (the adaptive step
+        # follows the actual speeds)
+        U = max(fall_velocity(p.layer_depth), p.initial_speed)
+        basis = "max of sqrt(2 g depth) and the initial speed"
+        peak = max(U, p.initial_speed + 9.81 * max(math.sin(a), 0.0) * p.end_time)
+        peak_basis = "the initial speed plus g sin(alpha) end_time (free sliding)"
     else:
         tank = tank_walls(lo, hi, l0)
         if dim == 3 and p.side_wall_friction != 1.0:
@@ -168,6 +173,7 @@ def build_scene(p: Params) -> Scene:
         U = max(fall_velocity(p.layer_depth), p.initial_speed,
                 math.sqrt(2 * 9.81 * max(math.sin(a), 0.0) * p.floor_length))
         basis = "max of sqrt(2 g depth), the initial speed and sqrt(2 g sin(alpha) floor_length)"
+        peak, peak_basis = None, ""
     return Scene(
         name=NAME, dim=dim, l0=l0, materials=[mat],
         blocks=[ParticleBlock(mat.name, x, "layer", v=v0)],
@@ -175,6 +181,8 @@ def build_scene(p: Params) -> Scene:
         domain=domain,
         velocity_scale=U,
         velocity_scale_basis=basis,
+        peak_speed=peak,
+        peak_speed_basis=peak_basis,
         gravity_direction=tuple(g_dir),
         periodic=periodic,
         probes=[Probe("central_velocity", central_velocity, every=0.0),

@@ -218,6 +218,45 @@ def test_an_infinite_layer_has_no_end_walls_and_spans_its_period():
     assert len(x) == 20 * 5 * 10 and len(scene.walls[0].x) == 20 * 5 * 3
 
 
+def test_an_infinite_layers_step_does_not_depend_on_the_run_length():
+    """The step's speed floor U is the layer's own (sqrt(2 g depth)), whatever ``end_time``; the
+    free-sliding speed over the run, g sin(alpha) end_time, bounds only the blow-up check
+    (``Scene.peak_speed``). Until session 27 it was U, so a longer run took a shorter step."""
+    from mps_scenarios import inclined_plane
+
+    def scene(end_time):
+        return inclined_plane.build_scene(inclined_plane.Params(
+            l0=0.01, periodic=True, layer_length=0.2, layer_depth=0.1, tilt_deg=30.0,
+            end_time=end_time))
+
+    short, long = scene(1.0), scene(4.0)
+    assert short.velocity_scale == long.velocity_scale == pytest.approx(np.sqrt(2 * 9.81 * 0.1))
+    assert long.peak_speed == pytest.approx(9.81 * 0.5 * 4.0)
+    assert short.peak_speed == pytest.approx(9.81 * 0.5 * 1.0)
+
+
+def test_a_frictionless_infinite_layer_slides_freely_past_five_times_its_step_scale():
+    """mu = 0 at 30 deg: the layer accelerates at g sin(alpha) = 4.905 m/s^2 and passes
+    5 U = 7.0 m/s (U = sqrt(2 g depth)) before 2 s, where the speed check would stop it if it
+    bounded U rather than the scene's peak speed (9.8 m/s); the adaptive step follows the speed.
+    Nothing but the floor resists it: over its first 0.7 s (up to 3.4 m/s) the layer's mean speed
+    is within 1 % of g sin(alpha) t (measured 0.2 to 0.6 %). Faster, it lags free sliding (6 %
+    at 1.5 s, 6.8 m/s): the bottom row's pressure pairs with the floor's lattice of wall
+    particles, a speed-dependent resistance; with C = 0.1 the same layer gains energy instead
+    and stops on the energy check at 0.76 s (docs/grains.md, "Session 27")."""
+    res = simulate("inclined_plane", {"l0": "0.01", "periodic": "true", "layer_length": "0.2",
+                                      "layer_depth": "0.1", "tilt_deg": "30", "mu": "0",
+                                      "end_time": "2.0"},
+                   out=None, progress=False, log=lambda *a, **k: None)
+    assert res.status == "completed", res.diagnostic
+    m = res.metrics
+    assert m["wall_mu"] == 0.0
+    t, u = (np.asarray(m["velocity_history"][k]) for k in ("t", "u"))
+    early = (t > 0.05) & (t <= 0.7)
+    np.testing.assert_allclose(u[early], 9.81 * 0.5 * t[early], rtol=0.01)
+    assert u[-1] > 5 * np.sqrt(2 * 9.81 * 0.1)
+
+
 @pytest.mark.parametrize("column", ["step", "tent"])
 def test_accumulated_weight_is_the_same_beside_the_seam_as_inside(column):
     """Eq. 8 on a periodic lattice under gravity tilted by 10 deg (the infinite layer's frame):

@@ -241,8 +241,9 @@ def test_a_frictionless_infinite_layer_slides_freely_past_five_times_its_step_sc
     bounded U rather than the scene's peak speed (9.8 m/s); the adaptive step follows the speed.
     Nothing but the floor resists it: over its first 0.7 s (up to 3.4 m/s) the layer's mean speed
     is within 1 % of g sin(alpha) t (measured 0.2 to 0.6 %). Faster, it lags free sliding (6 %
-    at 1.5 s, 6.8 m/s): the bottom row's pressure pairs with the floor's lattice of wall
-    particles, a speed-dependent resistance; with C = 0.1 the same layer gains energy instead
+    at 1.5 s, 6.8 m/s): by then the collisions have taken 37.5 J/m of the 521.6 J/m of potential
+    energy released and the pressure correction 9.2 (the energy ledger), the bottom row bumping
+    over the floor's lattice of wall particles; with C = 0.1 the same layer gains energy instead
     and stops on the energy check at 0.76 s (docs/grains.md, "Session 27")."""
     res = simulate("inclined_plane", {"l0": "0.01", "periodic": "true", "layer_length": "0.2",
                                       "layer_depth": "0.1", "tilt_deg": "30", "mu": "0",

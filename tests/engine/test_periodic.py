@@ -141,6 +141,7 @@ def test_infinite_water_layer_is_hydrostatic_and_at_rest(tmp_path):
     assert m["particles_outside_tank"] == 0
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["geometry"]["period"] == [0.2, 0.0]
+    assert "peak_speed" not in summary["velocity_scale"]  # a layer at rest: U bounds it
     f = read_frame(read_pvd(tmp_path / "run")[-1][1])
     assert "image" in f and f["points"][:, 0].min() >= 0.0 and f["points"][:, 0].max() < 0.2
     assert audit_run(tmp_path / "run").passed
@@ -233,6 +234,20 @@ def test_an_infinite_layers_step_does_not_depend_on_the_run_length():
     assert short.velocity_scale == long.velocity_scale == pytest.approx(np.sqrt(2 * 9.81 * 0.1))
     assert long.peak_speed == pytest.approx(9.81 * 0.5 * 4.0)
     assert short.peak_speed == pytest.approx(9.81 * 0.5 * 1.0)
+
+
+def test_the_summary_extends_the_velocity_scale_with_the_peak_speed(tmp_path):
+    """summary.json -> velocity_scale keeps value, unit and basis, and gains peak_speed and its
+    basis where a scene sets one (the output contract, extended)."""
+    res = simulate("inclined_plane", {"l0": "0.01", "periodic": "true", "layer_length": "0.2",
+                                      "layer_depth": "0.1", "tilt_deg": "30", "end_time": "0.02",
+                                      "settle_time": "0", "initial_speed": "2"},
+                   out=tmp_path / "run", progress=False, log=lambda *a, **k: None)
+    assert res.status == "completed"
+    vs = json.loads((tmp_path / "run" / "summary.json").read_text())["velocity_scale"]
+    assert vs["value"] == pytest.approx(2.0) and vs["unit"] == "m/s"  # the launch speed
+    assert vs["peak_speed"] == pytest.approx(2.0 + 9.81 * 0.5 * 0.02)
+    assert "free sliding" in vs["peak_speed_basis"]
 
 
 def test_a_frictionless_infinite_layer_slides_freely_past_five_times_its_step_scale():

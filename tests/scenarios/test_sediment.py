@@ -32,6 +32,10 @@ def run(**sets):
 
 #: the suspension's realizations: each seed draws other lattice sites for the grains
 SEEDS = (0, 1, 2, 3, 4)
+#: the continuity check's realizations: one run's flux balance scatters by 0.05 to 0.06 (standard
+#: deviation over 15 seeds), so five seeds' mean has a standard error of 0.027 and a 5 % bound
+#: would be 1.8 of it; fifteen bring it to 0.014 to 0.016, the bound to 3 standard errors
+CONTINUITY_SEEDS = tuple(range(15))
 
 
 @functools.lru_cache(maxsize=None)
@@ -39,8 +43,8 @@ def _suspension(periodic: str, seed: int) -> dict:
     return run(layout="suspension", l0=0.005, end_time=2, periodic=periodic, seed=seed)
 
 
-def _mean(periodic: str, key: str) -> float:
-    return float(np.mean([_suspension(periodic, s)[key] for s in SEEDS]))
+def _mean(periodic: str, key: str, seeds=SEEDS) -> float:
+    return float(np.mean([_suspension(periodic, s)[key] for s in seeds]))
 
 
 @pytest.mark.slow
@@ -59,16 +63,17 @@ def test_suspension_settles_at_the_richardson_zaki_speed(periodic):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("periodic", ["false", "true"])
-@pytest.mark.xfail(strict=True, reason="multiphase issue note (session 26): the band's water carries "
-                   "back 0.939 (with side walls) and 0.944 (without) of the grains' volume flux on "
-                   "the mean of five seeds (0.886 to 1.035), not understood; seed 0 alone gave 0.963 "
-                   "until b85fb51 changed its realization at round-off (0.905 after)")
 def test_the_counterflow_carries_back_the_grains_volume(periodic):
     """Continuity in the closed tank: the water's counterflow carries back the volume the grains
-    bring down, within 5 % on the mean of the five realizations. Measured (session 26): with side
-    walls 0.911, 0.905, 0.913, 1.008, 0.960 (mean 0.939); without them 1.035, 0.886, 0.920,
-    0.949, 0.930 (mean 0.944)."""
-    assert abs(_mean(periodic, "volume_flux_balance") - 1.0) <= 0.05
+    bring down, within 5 % on the mean of fifteen realizations (3 standard errors; the seeds'
+    comment above says why not five). Measured (session 27), seeds 0 to 14: with side walls
+    0.911, 0.905, 0.913, 1.008, 0.960, 0.928, 1.005, 1.031, 1.027, 0.928, 0.919, 0.992, 0.988,
+    0.986, 1.128 (mean 0.975, standard error 0.016); without them 1.035, 0.886, 0.920, 0.949,
+    0.930, 0.962, 1.017, 1.059, 0.910, 0.969, 0.989, 1.048, 1.031, 0.974, 0.996 (mean 0.978,
+    0.014). Seeds 0 to 4 alone gave 0.939 and 0.944, a strict xfail until session 27: a low
+    draw, not a deficit (seeds 5 to 14: 0.993 and 0.996). Weighting each particle's flux by its
+    volume n0 / n instead of l0^dim moves each run by under 0.015."""
+    assert abs(_mean(periodic, "volume_flux_balance", CONTINUITY_SEEDS) - 1.0) <= 0.05
 
 
 @pytest.mark.slow

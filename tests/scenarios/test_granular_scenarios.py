@@ -156,9 +156,10 @@ def _infinite(mu, tilt, dim=2, end_time=1.5):
 @pytest.mark.parametrize("mu, dim", [
     (0.2, 2),
     pytest.param(0.4, 2, marks=[pytest.mark.slow, pytest.mark.xfail(strict=True, reason=(
-        "the tent column yields at sin(alpha) = mu, 23.58 deg (1.78 over atan(mu)); at the "
-        "layer's own step (session 27) the 2D layer rests at 23.7 deg and the calibration "
-        "brackets its threshold at 24.8 to 25.55 deg: 3 to 3.75 deg over atan(mu)"))]),
+        "at the layer's own step (session 27) the 2D layer rests at 23.7 deg and the "
+        "calibration brackets its threshold at 24.8 to 25.55 deg, 3 to 3.75 deg over atan(mu): "
+        "the 2D layer holds past its friction budget (friction_capacity.py), part of it by the "
+        "lattice's order (jittered by 0.2 l0 it slides at 24.8 deg)"))]),
     pytest.param(0.2, 3, marks=pytest.mark.slow),
     pytest.param(0.4, 3, marks=pytest.mark.slow),
 ])
@@ -169,9 +170,9 @@ def test_an_infinite_layer_rests_and_slides_within_2_degrees_of_atan_mu(mu, dim)
     Measured at the layer's own step (session 27, C = 0.2 at U = sqrt(2 g depth), period 40
     rows, 2 s; before, the step shrank with the run's length): at mu 0.2 rest at 12.06, sliding
     at 12.81 deg (atan 11.31); at mu 0.4 rest at 24.8, sliding at 25.55 deg (atan 21.80), over
-    the 2 deg in 2D: the tent column holds mu / cos(alpha) of the normal stress, so an infinite
-    layer yields at sin(alpha) = mu, 23.58 deg, and the step's realization moves the threshold
-    by about a degree (docs/grains.md, "Session 27")."""
+    the 2 deg in 2D (near sin(alpha) = mu, 23.58 deg, as every 2D threshold from mu 0.1 to 0.7),
+    while in 3D 23.30 / 24.05; the step's realization moves a threshold by about a degree
+    (docs/grains.md, "Session 27")."""
     critical = math.degrees(math.atan(mu))
     below = _infinite(mu, critical - 1.5, dim)
     assert below["state"] == "rest", below["central_p99_speed_last_window"]

@@ -134,8 +134,8 @@ class NewtonianFluid(MaterialModel):
     model = "fluid"
     kind = "fluid"
     description = "Newtonian fluid: viscosity (MPS Laplacian)"
-    #: its pair kernels take ``ctx.period`` (the surface tension's and the friction's; the
-    #: viscosity and the drag read only the neighbour list's weights)
+    #: its pair kernels take ``ctx.period`` (the surface tension's; the viscosity reads only the
+    #: neighbour list's weights)
     periodic_ready = True
     parameters = (
         Parameter("density", 1000.0, "kg/m3", "mass density", lo=0.0, lo_open=True, hi=1e5),

@@ -335,8 +335,8 @@ class Granular(MaterialModel):
     model = "granular"
     kind = "granular"
     description = "fine grains: friction with accumulated weight (paper Eqs. 7-11), static friction"
-    #: its pair kernels take ``ctx.period`` (the surface tension's and the friction's; the
-    #: viscosity and the drag read only the neighbour list's weights)
+    #: its pair kernels take ``ctx.period`` (the column links' and the friction budget's; the
+    #: drag reads only the neighbour list's weights)
     periodic_ready = True
     parameters = (
         Parameter("density", 1000.0, "kg/m3", "mass density of the grain packing", lo=0.0,

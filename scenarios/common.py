@@ -45,6 +45,17 @@ def periodic_layer(hi, l0: float, headroom: float, fields: tuple[str, ...]):
             tuple([True] * (len(hi) - 1) + [False]))
 
 
+def tank_or_periodic_layer(lo, hi, l0: float, headroom: float, periodic: bool):
+    """The walls, domain and periodic flags of a box ``[lo, hi]`` of material: an open tank
+    around it, or (``periodic``) :func:`periodic_layer`, periodic along every horizontal axis
+    with the box's lengths as periods (each set by the parameter ``width``, lo at 0).
+
+    Returns ``(walls, domain, periodic)`` for the ``Scene``."""
+    if periodic:
+        return periodic_layer(hi, l0, headroom, ("width",) * (len(hi) - 1))
+    return [tank_walls(lo, hi, l0)], domain_around(lo, hi, l0, headroom=headroom), None
+
+
 def require_resolution(l0: float, length: float, what: str, minimum: int = 8) -> None:
     """Refuse an l0 that puts fewer than ``minimum`` particles across ``length``."""
     if length / l0 < minimum - 1e-9:

@@ -24,8 +24,7 @@ from multiphase_mps.analysis import PressureAverager
 from multiphase_mps.geometry import block, jitter
 from multiphase_mps.operators import MATERIAL
 
-from .common import (domain_around, fall_velocity, material, periodic_layer, require_resolution,
-                     script_main)
+from .common import fall_velocity, material, require_resolution, script_main, tank_or_periodic_layer
 
 NAME = "hydrostatic"
 DESCRIPTION = "a resting water column in an open tank, against p = rho g (h - z)"
@@ -58,8 +57,6 @@ class Params(RunParams):
 
 def build_scene(p: Params) -> Scene:
     require_resolution(p.l0, min(p.width, p.water_height), "water column")
-    from .common import tank_walls
-
     dim = p.dim
     lo = np.zeros(dim)
     hi = np.full(dim, p.width)
@@ -69,11 +66,7 @@ def build_scene(p: Params) -> Scene:
     x = jitter(block(lo, fill_hi, p.l0), p.jitter * p.l0, p.seed)
     water = material(p.material)
     averager = PressureAverager(start=p.settle_time)
-    if p.periodic:
-        walls, domain, periodic = periodic_layer(hi, p.l0, p.tank_height, ("width",) * (dim - 1))
-    else:
-        walls, domain, periodic = ([tank_walls(lo, hi, p.l0)],
-                                   domain_around(lo, hi, p.l0, headroom=p.tank_height), None)
+    walls, domain, periodic = tank_or_periodic_layer(lo, hi, p.l0, p.tank_height, p.periodic)
     return Scene(
         name=NAME, dim=dim, l0=p.l0, materials=[water],
         blocks=[ParticleBlock(water.name, x, "column")],

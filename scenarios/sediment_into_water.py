@@ -42,8 +42,8 @@ from multiphase_mps.pile import repose, speed_stats, surface_profile
 from mps_materials.drag_kernels import richardson_zaki_exponent, terminal_velocity
 
 from .apparatus import WALL_CELLS, ApparatusParams, build_apparatus, fill_lattice, in_container
-from .common import (domain_around, fall_velocity, granular_material, material, periodic_layer,
-                     require_resolution, script_main, tank_walls)
+from .common import (fall_velocity, granular_material, material, require_resolution, script_main,
+                     tank_or_periodic_layer)
 
 NAME = "sediment_into_water"
 DESCRIPTION = "sand dumped into a water-filled tank (or a settling suspension, against Richardson-Zaki)"
@@ -178,11 +178,7 @@ def _suspension_scene(p: Params, grains, water) -> Scene:
     def suspension_top(sim):
         return top_height(sim.state.arrays)
 
-    if p.periodic:  # no side walls: a floor tiling one period, the domain exactly that period
-        walls, domain, periodic = periodic_layer(hi, p.l0, p.water_height, ("width",) * (dim - 1))
-    else:
-        walls, domain, periodic = ([tank_walls(lo, hi, p.l0)],
-                                   domain_around(lo, hi, p.l0, headroom=p.water_height), None)
+    walls, domain, periodic = tank_or_periodic_layer(lo, hi, p.l0, p.water_height, p.periodic)
 
     band = {"step": None}
 

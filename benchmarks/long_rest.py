@@ -19,7 +19,9 @@ judges the written frames after the settling time:
 
 Cases: the column as is, the column without the pair stabilisation (``ds_distance=0``, which
 the liquids' consistent gradient needs to come to rest; docs/validation.md) and the cargo-dump pile
-(mu 0.1, l0 = 1 cm: at mu 0.2 the coarse fill arches in the container, issue 3). Prints a table
+(mu 0.1, l0 = 1 cm: at mu 0.2 the coarse fill arches in the container, issue 3), through the
+default opening (``pile``: the coarse mouth chokes and leaves a heap of about 130 grains) and
+through a 0.1 m one (``pile_wide``, a pile of most of the fill). Prints a table
 and writes ``OUT/long_rest.json``; ``--cases`` reruns some cases and keeps the others' figures.
 """
 from __future__ import annotations
@@ -134,7 +136,7 @@ def main(argv=None) -> int:
     ap.add_argument("--rest", type=float, default=60.0, help="simulated seconds of rest")
     ap.add_argument("--out", default="benchmarks/results/long_rest")
     ap.add_argument("--jobs", type=int, default=2)
-    ap.add_argument("--cases", default="pile,column,column_ds0")
+    ap.add_argument("--cases", default="pile,pile_wide,column,column_ds0")
     # the pile must be at rest when its rest begins: with the session-25 code the coarse dump's
     # pile is still settling at 4 s (99th-percentile speed 11.3 mm/s against the 3.1 mm/s bound,
     # 4.3 at 6 s) and first under the bound at 8 s; judged from 4 s its 60 s "rest" measured the
@@ -147,7 +149,10 @@ def main(argv=None) -> int:
     wanted = set(args.cases.split(","))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    settle_water, settle_pile = 1.0, args.settle_pile
+    # the column starts from a lattice with no pressure: the start's pressure waves still move it
+    # at 1 s (99th-percentile speed 3.24 mm/s in the frame at 1 s, against the 3.13 mm/s bound;
+    # 2.4 um/s at the end of the rest), so its rest is judged from 2 s
+    settle_water, settle_pile = 2.0, args.settle_pile
     water = ["--set", "l0=0.01", "--set", f"settle_time={settle_water}",
              "--set", f"end_time={settle_water + args.rest}", "--set", "frame_dt=1", "--overwrite"]
 
@@ -156,20 +161,26 @@ def main(argv=None) -> int:
         rc = mps(["run", "hydrostatic", "--out", str(d), *water, *extra])
         return name, d, rc, settle_water, "water"
 
-    def pile():
-        d = out / "pile"
+    def pile(name, extra):
+        d = out / name
         rc = mps(["run", "cargo_dump", "--out", str(d), "--set", "material=grains_mu01",
                   "--set", "l0=0.01", "--set", f"end_time={settle_pile}", "--set", "frame_dt=1",
-                  "--overwrite"])
+                  "--overwrite", *extra])
         if rc == 0:  # the rest, continued from the settled run's checkpoint
             rc = mps(["run", "--resume", str(d), "--set", f"end_time={settle_pile + args.rest}"])
-        return "pile", d, rc, settle_pile, "pile"
+        return name, d, rc, settle_pile, "pile"
 
     t0 = time.perf_counter()
-    jobs = {"pile": (pile,), "column": (column, "column", []),
+    # the default opening (0.06 m, 6 l0 at this l0) chokes: the stream builds a heap of about 130
+    # grains under the mouth, whose 99th-percentile speed is that of its one or two fastest
+    # grains; through a 0.1 m opening most of the fill leaves and the pile is several times larger
+    jobs = {"pile": (pile, "pile", []),
+            "pile_wide": (pile, "pile_wide", ["--set", "opening_width=0.1"]),
+            "column": (column, "column", []),
             "column_ds0": (column, "column_ds0", ["--set", "ds_distance=0"])}
     if args.judge_only:
-        settles = {"pile": (settle_pile, "pile"), "column": (settle_water, "water"),
+        settles = {"pile": (settle_pile, "pile"), "pile_wide": (settle_pile, "pile"),
+                   "column": (settle_water, "water"),
                    "column_ds0": (settle_water, "water")}
         runs = []
         for name in jobs:

@@ -43,7 +43,10 @@ def test_granular_dam_break_front_stays_far_behind_the_water(dam_breaks):
 
 
 @pytest.mark.xfail(strict=True, reason="issue 3 note: with static friction on every pair the column "
-                   "keeps a vertical face (slumps at its top only); the paper's dune face is a slope")
+                   "keeps a vertical face (slumps at its top only); the paper's dune face is a slope. "
+                   "Eq. 10 loads the diagonal pairs across a vertical plane with the column above, so "
+                   "a face stands from mu 0.15 at aspect ratios 1, 2 and 4 alike and only its top "
+                   "rows, about 1/mu of them, slump (session 29, docs/grains.md)")
 def test_granular_dam_break_dune_face_is_a_slope(dam_breaks):
     _, grains = dam_breaks
     dune = grains.metrics["dune"]

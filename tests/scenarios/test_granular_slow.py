@@ -43,7 +43,9 @@ def test_cargo_dump_mu01_low_drop_angle_of_repose_is_the_papers():
 
 
 @pytest.mark.xfail(strict=True, reason="issue 3 note: at mu 0.2 and 0.3 the fill arches over the orifice and "
-                   "nothing leaves the container in 5 s (static friction on every pair)")
+                   "nothing leaves the container in 5 s (static friction on every pair). Taking the "
+                   "column load off grains over the opening (session 29, not kept) drains 74 and 27 % "
+                   "of it; the rest stands on the ledges with vertical faces, the dam break's defect")
 def test_angle_of_repose_rises_with_mu():
     a1 = dump(mu=0.1)["pile"]["angle_mean_deg"]
     a3 = dump(mu=0.3)["pile"]["angle_mean_deg"]

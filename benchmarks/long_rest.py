@@ -151,7 +151,7 @@ def main(argv=None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     # the column starts from a lattice with no pressure: the start's pressure waves still move it
     # at 1 s (99th-percentile speed 3.24 mm/s in the frame at 1 s, against the 3.13 mm/s bound;
-    # 2.4 um/s at the end of the rest), so its rest is judged from 2 s
+    # under 3 um/s at the end of the rest), so its rest is judged from 2 s
     settle_water, settle_pile = 2.0, args.settle_pile
     water = ["--set", "l0=0.01", "--set", f"settle_time={settle_water}",
              "--set", f"end_time={settle_water + args.rest}", "--set", "frame_dt=1", "--overwrite"]

@@ -14,6 +14,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+from .config import GAMMA_RULES
 from .errors import InputError
 
 
@@ -176,7 +177,7 @@ class RunParams:
                                 "the grain scale's step, Courant 0.2 at sqrt(20 g l0): the same "
                                 "packing stiffness, and so the same static friction, in every "
                                 "scene, with jams stiffened; see multiphase_mps.integrator."
-                                "Simulation.density_gamma)", type=str, choices=("courant", "grain"))
+                                "Simulation.density_gamma)", type=str, choices=GAMMA_RULES)
     ppe_walls: str = param("auto", "", "the PPE's wall rows: neumann (exact hydrostatics), poisson "
                            "(Koshizuka et al. 1998), or auto: neumann in a scene of liquids, poisson "
                            "with grains (see multiphase_mps.ppe)", type=str,

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from multiphase_mps.periodic import nearest_image
+from multiphase_mps.periodic import distance2, separation
 
 MATERIAL = 0
 DUMMY = 2
@@ -66,18 +66,11 @@ def surface_tension_potential(dest, x, mat, kind, start, nbr, coef, l0, re, acc,
             j = nbr[k]
             if kind[j] != MATERIAL or mat[j] != mat[i]:
                 continue
-            r2 = 0.0
-            for ax in range(dim):
-                d = x[j, ax] - x[i, ax]
-                if period is not None:
-                    d = nearest_image(d, period[ax])
-                r2 += d * d
+            r2 = distance2(x, i, j, period)
             r = np.sqrt(r2)
             if r >= re or r == 0.0:
                 continue
             f = -c * potential_derivative(r, l0, re) / r
             for ax in range(dim):
-                d = x[j, ax] - x[i, ax]
-                if period is not None:
-                    d = nearest_image(d, period[ax])
+                d = separation(x, i, j, ax, period)
                 acc[i, ax] += f * d

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from multiphase_mps.periodic import nearest_image
+from multiphase_mps.periodic import distance2, nearest_image, separation
 
 MATERIAL = 0
 WALL = 1
@@ -75,9 +75,7 @@ def column_links(h, s, x, v, kind, is_grain, start, nbr, r_window, gap, contact_
                     vn = 0.0
                     r2 = 0.0
                     for a in range(x.shape[1]):
-                        d = x[j, a] - x[i, a]
-                        if period is not None:
-                            d = nearest_image(d, period[a])
+                        d = separation(x, i, j, a, period)
                         vn += (v[j, a] - v[i, a]) * d
                         r2 += d * d
                     if abs(vn) > contact_speed * np.sqrt(r2):
@@ -306,21 +304,14 @@ def friction_budget(pi, pj, npairs, x, rho, kind, mat, acc_last, p_h, own_half, 
     for m in prange(npairs):
         i = pi[m]
         j = pj[m]
-        r2 = 0.0
-        for a in range(dim):
-            d = x[j, a] - x[i, a]
-            if period is not None:
-                d = nearest_image(d, period[a])
-            r2 += d * d
+        r2 = distance2(x, i, j, period)
         r = np.sqrt(r2)
         sin_t = 0.0
         ani = 0.0
         anj = 0.0
         wall = kind[j] != MATERIAL
         for a in range(dim):
-            d = x[j, a] - x[i, a]
-            if period is not None:
-                d = nearest_image(d, period[a])
+            d = separation(x, i, j, a, period)
             e = d / r
             normal[m, a] = e
             sin_t += e * g_hat[a]

@@ -37,7 +37,7 @@ from __future__ import annotations
 from numba import njit, prange
 
 from .operators import DUMMY
-from .periodic import nearest_image
+from .periodic import distance2, separation
 from .pressure_gradient import pair_pressure, reference_pressure
 
 
@@ -64,16 +64,9 @@ def buoyancy_correction(dest, x, p, rho, kind, mat, minimum_of, surface, start, 
             j = nbr[k]
             if kind[j] == DUMMY or rho[j] >= rho[i]:
                 continue
-            r2 = 0.0
-            for ax in range(dim):
-                d = x[j, ax] - x[i, ax]
-                if period is not None:
-                    d = nearest_image(d, period[ax])
-                r2 += d * d
+            r2 = distance2(x, i, j, period)
             pj = pair_pressure(p[j], minimum)  # as the pressure correction's sum
             f = (1.0 / rho[i] - 2.0 / (rho[i] + rho[j])) * (pj - phat) / r2 * w[k] * grad_coef
             for ax in range(dim):
-                d = x[j, ax] - x[i, ax]
-                if period is not None:
-                    d = nearest_image(d, period[ax])
+                d = separation(x, i, j, ax, period)
                 acc[i, ax] -= f * d

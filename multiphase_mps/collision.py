@@ -32,7 +32,7 @@ import numpy as np
 from numba import njit
 
 from .operators import MATERIAL
-from .periodic import nearest_image
+from .periodic import separation
 
 
 @njit(cache=True)
@@ -59,9 +59,7 @@ def collide(x, v, inv_mass, kind, mat, start, nbr, dist_l0, restitution, l0, dt,
                 continue  # a material pair is handled once, from its lower index
             r2 = 0.0
             for ax in range(dim):
-                d = x[j, ax] - x[i, ax]
-                if period is not None:
-                    d = nearest_image(d, period[ax])
+                d = separation(x, i, j, ax, period)
                 e[ax] = d
                 r2 += d * d
             if r2 >= a_max2:

@@ -29,7 +29,7 @@ import numpy as np
 from numba import njit, prange
 
 from .kernel import weight_r2
-from .periodic import nearest_image
+from .periodic import distance2, separation
 
 MATERIAL = 0
 WALL = 1
@@ -44,17 +44,11 @@ def refresh_number_density(x, start, nbr, w, re2, n_out, period=None):
     ``period``: per-axis period of a periodic scene (:mod:`multiphase_mps.periodic`), or None;
     the same in every kernel of this module.
     """
-    npart, dim = x.shape
-    for i in prange(npart):
+    for i in prange(x.shape[0]):
         s = 0.0
         for k in range(start[i], start[i + 1]):
             j = nbr[k]
-            r2 = 0.0
-            for ax in range(dim):
-                d = x[j, ax] - x[i, ax]
-                if period is not None:
-                    d = nearest_image(d, period[ax])
-                r2 += d * d
+            r2 = distance2(x, i, j, period)
             wij = weight_r2(r2, re2)
             w[k] = wij
             s += wij
@@ -81,17 +75,10 @@ def gradient(dest, x, phi, start, nbr, w, grad_coef, out, period=None):
             out[i, ax] = 0.0
         for k in range(start[i], start[i + 1]):
             j = nbr[k]
-            r2 = 0.0
-            for ax in range(dim):
-                d = x[j, ax] - x[i, ax]
-                if period is not None:
-                    d = nearest_image(d, period[ax])
-                r2 += d * d
+            r2 = distance2(x, i, j, period)
             f = (phi[j] - phi[i]) / r2 * w[k]
             for ax in range(dim):
-                d = x[j, ax] - x[i, ax]
-                if period is not None:
-                    d = nearest_image(d, period[ax])
+                d = separation(x, i, j, ax, period)
                 out[i, ax] += f * d
         for ax in range(dim):
             out[i, ax] *= grad_coef
@@ -126,9 +113,7 @@ def divergence_sum(i, x, u, kind, start, nbr, w, materials_only=False, period=No
         r2 = 0.0
         dot = 0.0
         for ax in range(dim):
-            d = x[j, ax] - x[i, ax]
-            if period is not None:
-                d = nearest_image(d, period[ax])
+            d = separation(x, i, j, ax, period)
             r2 += d * d
             dot += (u[j, ax] - u[i, ax]) * d
         s += dot / r2 * w[k]
@@ -191,9 +176,7 @@ def dynamic_stabilization(dest, x0, v, inv_mass, kind, mat, minimum_of, start, n
                 continue
             s2 = 0.0
             for ax in range(dim):
-                d = xe[j, ax] - xe[i, ax]
-                if period is not None:
-                    d = nearest_image(d, period[ax])
+                d = separation(xe, i, j, ax, period)
                 s2 += d * d
             if s2 >= l2 or s2 == 0.0:
                 continue
@@ -203,9 +186,7 @@ def dynamic_stabilization(dest, x0, v, inv_mass, kind, mat, minimum_of, start, n
                 du = du_max
             f = du * inv_mass[i] / (inv_mass[i] + inv_mass[j]) / s
             for ax in range(dim):
-                d = xe[j, ax] - xe[i, ax]
-                if period is not None:
-                    d = nearest_image(d, period[ax])
+                d = separation(xe, i, j, ax, period)
                 dv[i, ax] -= f * d
 
 

@@ -12,7 +12,8 @@ How the engine uses it:
 - the engine keeps *unwrapped* positions (a particle that crossed the seam keeps counting its
   displacement), so that time integration, energy and momentum need no correction; every pair
   kernel takes an optional ``period`` array (per axis, 0 where not periodic; ``None``: no axis is,
-  and numba compiles the branch away) and applies :func:`nearest_image` to each separation;
+  and numba compiles the branch away) and takes each pair's separation through
+  :func:`separation` (or :func:`distance2`), which applies :func:`nearest_image`;
 - the neighbour search (:class:`~multiphase_mps.neighbors.NeighborList`) bins the wrapped
   positions together with image copies of the particles within ``re`` of a seam, so its fast
   kernels are unchanged;
@@ -36,6 +37,26 @@ def nearest_image(d, period):
     if period > 0.0:
         return d - period * np.floor(d / period + 0.5)
     return d
+
+
+@njit(cache=True, inline="always")
+def separation(x, i, j, ax, period):
+    """``x_j - x_i`` [m] along axis ``ax``, of the nearest image where that axis is periodic
+    (``period``: per-axis periods, or None when no axis is; numba compiles the branch away)."""
+    d = x[j, ax] - x[i, ax]
+    if period is not None:
+        d = nearest_image(d, period[ax])
+    return d
+
+
+@njit(cache=True, inline="always")
+def distance2(x, i, j, period):
+    """``|x_j - x_i|^2`` [m^2] of the nearest image (:func:`separation` on every axis)."""
+    r2 = 0.0
+    for ax in range(x.shape[1]):
+        d = separation(x, i, j, ax, period)
+        r2 += d * d
+    return r2
 
 
 def as_period(periodic, lo, hi) -> np.ndarray | None:

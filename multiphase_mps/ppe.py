@@ -78,7 +78,7 @@ from numba import njit, prange
 from .multigrid import VCycle
 from .multigrid import preconditioner as multigrid_preconditioner
 from .operators import DUMMY, MATERIAL, WALL, divergence_sum
-from .periodic import nearest_image
+from .periodic import separation
 
 #: the solve methods (:class:`PressureSolver`)
 METHODS = ("amg-cg", "amg-cg-scipy", "direct")
@@ -231,10 +231,7 @@ def _source(rows, dirichlet, surface, x, u, u_old, n, kind, start, nbr, w, grad_
                 j = nbr[k]
                 if kind[j] == DUMMY:
                     for ax in range(dim):
-                        d = x[i, ax] - x[j, ax]
-                        if period is not None:
-                            d = nearest_image(d, period[ax])
-                        nrm[ax] += d * w[k]
+                        nrm[ax] -= separation(x, i, j, ax, period) * w[k]  # x_i - x_j
             nn = 0.0
             for ax in range(dim):
                 nn += nrm[ax] * nrm[ax]
@@ -243,9 +240,7 @@ def _source(rows, dirichlet, surface, x, u, u_old, n, kind, start, nbr, w, grad_
                     j = nbr[k]
                     if kind[j] == MATERIAL:
                         for ax in range(dim):
-                            d = x[j, ax] - x[i, ax]
-                            if period is not None:
-                                d = nearest_image(d, period[ax])
+                            d = separation(x, i, j, ax, period)
                             nrm[ax] += d * w[k]
                 for ax in range(dim):
                     nn += nrm[ax] * nrm[ax]
@@ -260,9 +255,7 @@ def _source(rows, dirichlet, surface, x, u, u_old, n, kind, start, nbr, w, grad_
                 rn = 0.0
                 r2 = 0.0
                 for ax in range(dim):
-                    d = x[j, ax] - x[i, ax]
-                    if period is not None:
-                        d = nearest_image(d, period[ax])
+                    d = separation(x, i, j, ax, period)
                     acc += (u[j, ax] - u_old[j, ax]) * d
                     un += (u_old[j, ax] - u[i, ax]) * nrm[ax] / nn
                     rn += d * nrm[ax] / nn

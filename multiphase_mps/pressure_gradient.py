@@ -56,7 +56,7 @@ import numpy as np
 from numba import njit, prange
 
 from .operators import DUMMY, MATERIAL
-from .periodic import nearest_image
+from .periodic import distance2, nearest_image, separation
 
 #: the forms a material model may declare
 GRADIENT_FORMS = ("consistent", "minimum")
@@ -92,20 +92,13 @@ def _pair_sum(i, x, p, rho, kind, start, nbr, w, phat, minimum, grad_coef, out, 
         j = nbr[k]
         if kind[j] == DUMMY:
             continue
-        r2 = 0.0
-        for ax in range(dim):
-            d = x[j, ax] - x[i, ax]
-            if period is not None:
-                d = nearest_image(d, period[ax])
-            r2 += d * d
+        r2 = distance2(x, i, j, period)
         # one division per pair, not two (2/(rho_i + rho_j) and 1/r^2): the correction of the
         # 23.6k-particle dam break 2.01 to 1.83 ms on one thread, 1.93 to 1.60 on two (minima
         # of 100, old and new in one process, session 21)
         f = 2.0 * (pair_pressure(p[j], minimum) - phat) * w[k] / ((rho[i] + rho[j]) * r2)
         for ax in range(dim):
-            d = x[j, ax] - x[i, ax]
-            if period is not None:
-                d = nearest_image(d, period[ax])
+            d = separation(x, i, j, ax, period)
             out[i, ax] -= f * d
     for ax in range(dim):
         out[i, ax] *= grad_coef

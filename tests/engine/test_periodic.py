@@ -17,7 +17,7 @@ from multiphase_mps.geometry import block, periodic_floor
 from multiphase_mps.kernel import lattice_constants, weight
 from multiphase_mps.neighbors import NeighborList
 from multiphase_mps.output import read_frame, read_pvd
-from multiphase_mps.periodic import image_copies, nearest_image, wrap
+from multiphase_mps.periodic import distance2, image_copies, nearest_image, separation, wrap
 from multiphase_mps.pressure_gradient import pressure_acceleration
 from multiphase_mps.run import simulate
 
@@ -69,6 +69,28 @@ def test_nearest_image_and_wrap():
     xa, src = image_copies(xw, np.zeros(2), np.array([1.0, 0.0]), 0.25)
     # the particle at 0.8 is within 0.25 of the upper seam: one copy at -0.2
     assert src.tolist() == [0, 1, 1] and xa[2].tolist() == pytest.approx([-0.2, 0.1])
+
+
+def test_separation_and_distance2_are_the_nearest_images():
+    """The pair kernels' separation helpers against the brute-force minimum image, for unwrapped
+    positions several periods apart; without a period (None) they are the plain differences."""
+    rng = np.random.default_rng(7)
+    period = np.array([0.5, 0.0, 0.3])
+    x = rng.random((200, 3)) * [0.5, 0.4, 0.3]
+    x[::3, 0] += 4 * period[0]
+    x[1::3, 2] -= 3 * period[2]
+    d_ref = x[None, :, :] - x[:, None, :]
+    for ax in (0, 2):
+        d_ref[..., ax] -= period[ax] * np.floor(d_ref[..., ax] / period[ax] + 0.5)
+    for i, j in rng.integers(0, len(x), size=(300, 2)):
+        got = [separation(x, i, j, ax, period) for ax in range(3)]
+        np.testing.assert_allclose(got, d_ref[i, j], rtol=0, atol=1e-12)
+        assert distance2(x, i, j, period) == pytest.approx((d_ref[i, j] ** 2).sum(), rel=1e-12)
+        plain = x[j] - x[i]
+        assert [separation(x, i, j, ax, None) for ax in range(3)] == plain.tolist()
+        assert distance2(x, i, j, None) == pytest.approx((plain ** 2).sum(), rel=1e-14)
+    # the wrapped axes moved some pairs by whole periods (the test is not vacuous)
+    assert np.abs(x[None, :, 0] - x[:, None, 0]).max() > 2 * period[0]
 
 
 def test_wrap_lands_inside_the_period_also_a_few_ulp_below_a_seam():

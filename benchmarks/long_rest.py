@@ -13,15 +13,19 @@ judges the written frames after the settling time:
 - leaked particles (the frame auditor's ``leak`` check) and particles lost (mass error: the
   material particle count of the last frame against the first);
 - volume drift: the interior volume per particle (the auditor's Delaunay shares,
-  :func:`multiphase_mps.audit.interior_volume`) from the first settled frame to the last, against
-  1 %; the interior mean n/n0 drift is recorded beside it (``n_ratio_drift``, not judged: n
-  also changes when the packing reorders).
+  :func:`multiphase_mps.audit.interior_volume`) of the particles interior at the first settled
+  frame, tracked by id to the last (:func:`volume`), against 1 %; for a pile also that set's
+  part in the pile (``volume_pile_*``); the mean n/n0 drift is recorded beside it
+  (``n_ratio_drift``, not judged: n also changes when the packing reorders).
 
 Cases: the column as is, the column without the pair stabilisation (``ds_distance=0``, which
 the liquids' consistent gradient needs to come to rest; docs/validation.md) and the cargo-dump pile
 (mu 0.1, l0 = 1 cm: at mu 0.2 the coarse fill arches in the container, issue 3), through the
 default opening (``pile``: the coarse mouth chokes and leaves a heap of about 130 grains) and
-through a 0.1 m one (``pile_wide``, a pile of most of the fill). Prints a table
+through a 0.1 m one (``pile_wide``, a pile of most of the fill), and that wide pile with each
+grain's own half weight in its friction load (``pile_wide_contact``, ``overburden=contact``, not
+Eq. 8 as written: it separates the surface grains' want of friction, issue 3, from the rest of
+the pile's behaviour). Prints a table
 and writes ``OUT/long_rest.json``; ``--cases`` reruns some cases and keeps the others' figures.
 """
 from __future__ import annotations
@@ -68,14 +72,37 @@ def frames_2d(run_dir: Path, t_from: float):
     return s, out
 
 
-def volume(s, x, walls) -> tuple[float, float]:
-    """(interior volume per particle / l0^2 - 1, interior mean n / n0 - 1); NaN without interior."""
+def volume(s, first, last, pile_ids=None) -> dict:
+    """The interior's volume drift over the rest, on one set of particles: those in the interior
+    of the first frame (farther than 3 l0 from any surface particle, by both surface criteria of
+    method.md section 2, n and the neighbour count, as the engine's bulk watch), tracked by id to
+    the last frame. By n alone a disordered packing is mostly "surface" (the weight is steep at
+    close range): the coarse pile had an interior of 16 to 30 grains whose membership changed
+    from frame to frame, and its "drift" was that change. Each frame's volume per particle is
+    the particles' Delaunay shares (:func:`multiphase_mps.audit.interior_volume`), over l0^dim,
+    less 1; ``n_ratio_*``: their mean n / n0 - 1 (recorded, not judged: n also changes when the
+    packing reorders). With ``pile_ids``, also the part of that set in the pile."""
     n0, l0, re = s["lattice"]["n0"], s["lattice"]["l0"], s["lattice"]["re"]
-    n = number_density(x, walls, re)
-    inner = interior(x, n, n0, 3.0 * l0)  # a resting lattice: n alone marks its surface
-    if not inner.any():
-        return float("nan"), float("nan")
-    return interior_volume(x, walls, inner, l0), float(np.mean(n[inner]) / n0 - 1.0)
+    count0 = s["lattice"].get("neighbor_count0")
+    _, x0, _, _, id0, w0 = first
+    n, count = number_density(x0, w0, re, with_count=True)
+    ids = id0[interior(x0, n, n0, 3.0 * l0, count=count, count0=count0)]
+    out = {"volume_particles": int(len(ids))}
+    if not len(ids):
+        return out | {"volume_start": float("nan"), "volume_end": float("nan")}
+    sets = {"": ids} if pile_ids is None else {"": ids, "_pile": ids[np.isin(ids, pile_ids)]}
+    for suffix, chosen in sets.items():
+        for when, (_, x, _, _, idf, walls) in (("start", first), ("end", last)):
+            sel = np.isin(idf, chosen)
+            nf = number_density(x, walls, re)
+            out[f"volume{suffix}_{when}"] = (interior_volume(x, walls, sel, l0) if sel.any()
+                                             else float("nan"))
+            out[f"n_ratio{suffix}_{when}"] = float(np.mean(nf[sel]) / n0 - 1.0) if sel.any() else float("nan")
+        out[f"volume{suffix}_drift"] = out[f"volume{suffix}_end"] - out[f"volume{suffix}_start"]
+        out[f"n_ratio{suffix}_drift"] = out[f"n_ratio{suffix}_end"] - out[f"n_ratio{suffix}_start"]
+    if pile_ids is not None:
+        out["volume_pile_particles"] = int(len(sets["_pile"]))
+    return out
 
 
 def judge(run_dir: Path, settle: float, kind: str) -> dict:
@@ -119,15 +146,14 @@ def judge(run_dir: Path, settle: float, kind: str) -> dict:
                    profile_drift_limit_m=0.5 * l0, angle_start_deg=m0["angle_mean_deg"],
                    angle_end_deg=m1["angle_mean_deg"], pile_grains=int(len(ids)))
     a = audit_run(run_dir)
-    (v0, n0_dev), (v1, n1_dev) = volume(s, first[1], first[5]), volume(s, last[1], last[5])
     res.update(p99_speed_max=max(p99), p99_speed_start=p99[0], p99_speed_end=p99[-1],
                at_rest_at_start=bool(p99[0] < limit), speed_max=max(vmax),
                share_of_frames_at_rest=float(np.mean([p < limit for p in p99])),
                leaked=[f for f in a.failures if f["check"] == "leak"], audit_passed=a.passed,
                particles_start=int(len(first[4])), particles_end=int(len(last[4])),
                mass_error=float(len(last[4]) / len(first[4]) - 1.0),
-               volume_start=v0, volume_end=v1, volume_drift=v1 - v0, volume_drift_limit=0.01,
-               n_ratio_drift=n1_dev - n0_dev)
+               volume_drift_limit=0.01,
+               **volume(s, first, last, None if kind == "water" else ids))
     return res
 
 
@@ -176,10 +202,15 @@ def main(argv=None) -> int:
     # grains; through a 0.1 m opening most of the fill leaves and the pile is several times larger
     jobs = {"pile": (pile, "pile", []),
             "pile_wide": (pile, "pile_wide", ["--set", "opening_width=0.1"]),
+            # the same pile with each grain's own half weight in its load (overburden=contact,
+            # not Eq. 8 as written): a surface grain then has friction on its pairs (issue 3)
+            "pile_wide_contact": (pile, "pile_wide_contact",
+                                  ["--set", "opening_width=0.1", "--set", "overburden=contact"]),
             "column": (column, "column", []),
             "column_ds0": (column, "column_ds0", ["--set", "ds_distance=0"])}
     if args.judge_only:
         settles = {"pile": (settle_pile, "pile"), "pile_wide": (settle_pile, "pile"),
+                   "pile_wide_contact": (settle_pile, "pile"),
                    "column": (settle_water, "water"),
                    "column_ds0": (settle_water, "water")}
         runs = []

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import pickle
 import types
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -75,11 +76,12 @@ def load_checkpoint(path: Path, sim) -> Progress:
         st = RunState.load(path)
         info = st.extra.pop("checkpoint")
         blob = st.store.pop(_PROBE_BLOB)
-    except (OSError, ValueError, KeyError) as exc:
+        objects = pickle.loads(blob.tobytes())
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, pickle.UnpicklingError) as exc:
+        # a checkpoint cut short (a full disk, a copy interrupted) is not a zip archive any more
         raise InputError("--resume", f"{path} is not a readable checkpoint ({exc})") from None
     if st.n != info["particles"] or set(np.unique(st.arrays["mat"])) - set(range(sim.wall_index + 1)):
         raise InputError("--resume", f"{path} does not belong to this scene")
-    objects = pickle.loads(blob.tobytes())
     for p in sim.scene.probes:
         if p.name in objects and _stateful(p.fn):
             vars(p.fn).update(objects[p.name])

@@ -8,11 +8,12 @@ traceback, nothing written. A run stopped by the blow-up detection exits 3; Ctrl
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from pathlib import Path
 
-from .errors import InputError
+from .errors import InputError, SimulationUnstable
 
 
 def _parse_sets(items: list[str]) -> dict[str, str]:
@@ -28,6 +29,13 @@ def _parse_sets(items: list[str]) -> dict[str, str]:
             raise InputError(k, "given twice with --set")
         out[k] = v
     return out
+
+
+def _log(*parts, **kw) -> None:
+    """The run's log on stdout, but its ``error:`` line (a blow-up) on stderr, where a script
+    that keeps only the errors of a run looks for it."""
+    error = bool(parts) and str(parts[0]).startswith("error:")
+    print(*parts, **kw, file=sys.stderr if error else sys.stdout)
 
 
 def _cmd_list(args) -> int:
@@ -88,9 +96,11 @@ def _cmd_run(args, argv) -> int:
     from .run import simulate, warning_line
 
     sets = _parse_sets(args.set)
-    log = (lambda *a, **k: None) if args.quiet else print
-    if args.checkpoint_every <= 0:
+    log = (lambda *a, **k: None) if args.quiet else _log
+    if not (math.isfinite(args.checkpoint_every) and args.checkpoint_every > 0):
         raise InputError("--checkpoint-every", f"got {args.checkpoint_every:g}; allowed (0, inf) seconds")
+    if args.max_steps is not None and args.max_steps < 1:
+        raise InputError("--max-steps", f"got {args.max_steps}; allowed an integer >= 1")
     if args.resume:
         res = _resume(args, argv, sets, log)
     elif args.scenario is None:
@@ -101,9 +111,11 @@ def _cmd_run(args, argv) -> int:
         res = simulate(args.scenario, sets, out, overwrite=args.overwrite, unsafe_dt=args.unsafe_dt,
                        progress=not args.quiet, max_steps=args.max_steps,
                        command=["mps"] + list(argv), log=log, checkpoint_wall_s=args.checkpoint_every)
-    if args.quiet:  # the log is off, but what the run reports without stopping is not
+    if args.quiet:  # the log is off, but what the run reports is not: its warnings, a blow-up
         for w in res.warnings:
             print(warning_line(w), file=sys.stderr)
+        if res.status == "unstable":
+            print(f"error: {SimulationUnstable(**res.diagnostic)}", file=sys.stderr)
     if args.plot and res.out_dir is not None and res.status != "unstable":
         from . import registry
 
@@ -197,7 +209,8 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--set", action="append", metavar="NAME=VALUE", default=[],
                    help="set a scenario parameter (repeatable); `mps list --details` lists them")
     r.add_argument("--plot", action="store_true", help="render PNG snapshots (pyvista, off-screen)")
-    r.add_argument("--overwrite", action="store_true", help="reuse an output folder that holds files")
+    r.add_argument("--overwrite", action="store_true", help="replace the earlier run in the output folder (one that holds "
+                   "summary.json)")
     r.add_argument("--unsafe-dt", action="store_true", help="let a fixed dt pass its stability limit")
     r.add_argument("--max-steps", type=int, default=None, help="stop after this many steps")
     r.add_argument("--resume", metavar="DIR",

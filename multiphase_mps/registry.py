@@ -109,6 +109,10 @@ def _definition_dirs() -> list[Path]:
     dirs = [Path(str(importlib.resources.files("mps_materials")))]
     for part in os.environ.get("MPS_MATERIALS_PATH", "").split(os.pathsep):
         if part:
+            # a mistyped folder would otherwise leave its materials "unknown", naming the wrong cause
+            if not Path(part).is_dir():
+                raise InputError("MPS_MATERIALS_PATH", f"{part} is not a folder; allowed: folders of "
+                                                       f"material .toml files, separated by {os.pathsep!r}")
             dirs.append(Path(part))
     return dirs
 
@@ -117,8 +121,6 @@ def definition_files() -> dict[str, Path]:
     """Material name -> TOML file, over all definition folders (later folders may not shadow)."""
     out: dict[str, Path] = {}
     for d in _definition_dirs():
-        if not d.is_dir():
-            continue
         for f in sorted(d.glob("*.toml")):
             if f.stem in out:
                 raise InputError("material", f"material {f.stem!r} is defined twice: {out[f.stem]} and {f}")
@@ -133,6 +135,11 @@ def read_definition(path: Path) -> dict:
         data = tomllib.loads(Path(path).read_text())
     except FileNotFoundError:
         raise InputError("material", f"no such material file: {path}") from None
+    except IsADirectoryError:
+        raise InputError("material", f"{path} is a folder; allowed: a material name from `mps list` "
+                                     "or a .toml material file") from None
+    except OSError as exc:
+        raise InputError("material", f"cannot read material file {path}: {exc.strerror}") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise InputError(field, f"not valid TOML: {exc}") from None
     if not isinstance(data.get("model"), str):

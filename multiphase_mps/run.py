@@ -78,12 +78,12 @@ def prepare(scenario: str, overrides: dict[str, str] | None = None, unsafe_dt: b
     return mod, params, sim
 
 
-def check_out_dir(out: Path, overwrite: bool) -> None:
+def check_writable(out: Path) -> None:
+    """``out`` is a writable folder, or one that can be created (the folder of a run, a sweep or
+    a report; raises :class:`InputError` on ``--out``)."""
     if out.exists():
         if not out.is_dir():
             raise InputError("--out", f"{out} exists and is not a folder")
-        if any(out.iterdir()) and not overwrite:
-            raise InputError("--out", f"{out} already holds files; choose a new folder or pass --overwrite")
         if not os.access(out, os.W_OK):
             raise InputError("--out", f"{out} is not writable")
     else:
@@ -94,6 +94,20 @@ def check_out_dir(out: Path, overwrite: bool) -> None:
             raise InputError("--out", f"cannot create {out}: {parent} is a file, not a folder")
         if not os.access(parent, os.W_OK):
             raise InputError("--out", f"cannot create {out}: {parent} is not writable")
+
+
+def check_out_dir(out: Path, overwrite: bool) -> None:
+    """A run's folder is new, empty, or, with ``overwrite``, an earlier run's (it holds
+    ``summary.json``): ``--overwrite`` empties it, so a folder of the user's own files (notes, a
+    survey) given by mistake is refused, not wiped."""
+    check_writable(out)
+    if out.is_dir() and any(out.iterdir()):
+        if not overwrite:
+            raise InputError("--out", f"{out} already holds files; choose a new folder or pass "
+                                      "--overwrite")
+        if not (out / "summary.json").is_file():
+            raise InputError("--out", f"{out} holds files but no summary.json: not a run folder; "
+                                      "--overwrite replaces an earlier run only")
 
 
 def _clear(out: Path) -> None:
@@ -186,7 +200,10 @@ def simulate(scenario: str, overrides: dict[str, str] | None = None, out: Path |
     base = _base(scenario, params, sim, None if given_params else (overrides or {}), unsafe_dt, command)
     writer = None
     if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise InputError("--out", f"cannot create {out}: {exc.strerror}") from None
         if overwrite:
             _clear(out)
         (out / "plan.txt").write_text(str(sim.plan) + "\n")
@@ -210,6 +227,9 @@ def resume(run_dir: Path, end_time: str | None = None, progress: bool = True,
     killed between a frame and its checkpoint) are written again.
     """
     run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise InputError("--resume", f"{run_dir} is not a folder; allowed: a run folder (it holds "
+                                     "summary.json and checkpoint.npz)")
     try:
         old = json.loads((run_dir / "summary.json").read_text())
         scenario, overrides = old["scenario"], dict(old["overrides"])  # None: not resumable

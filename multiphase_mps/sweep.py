@@ -164,9 +164,9 @@ def plan_runs(grid: dict[str, list[str]], sets: dict[str, str]) -> list[Run]:
 
 def check_sweep_folder(out: Path, scenario: str, sets: dict[str, str]) -> None:
     """A sweep folder is new, empty, or holds a sweep of the same scenario and ``--set`` values."""
-    from .run import check_out_dir
+    from .run import check_writable
 
-    check_out_dir(out, overwrite=True)
+    check_writable(out)
     if not out.is_dir() or not any(out.iterdir()):
         return
     try:

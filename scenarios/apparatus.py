@@ -22,7 +22,7 @@ from multiphase_mps import InputError, ParticleBlock, Probe, RunParams, Scene, W
 from multiphase_mps.geometry import block, jitter, solid_lattice
 from multiphase_mps.operators import MATERIAL
 
-from .common import domain_around, fall_velocity, require_resolution, tank_walls
+from mps_scenarios.common import domain_around, fall_velocity, require_resolution, tank_walls
 
 WALL_CELLS = 4  # container walls: PPE layer, two dummy layers, PPE layer
 

@@ -26,9 +26,9 @@ from multiphase_mps import ParticleBlock, Scene, param
 from multiphase_mps.operators import MATERIAL
 from multiphase_mps.pile import repose, speed_stats
 
-from .apparatus import (ApparatusParams, build_apparatus, container_history, fill_lattice,
-                        in_container, pile_and_flight)
-from .common import OVERBURDENS, granular_material, script_main
+from mps_scenarios.apparatus import (ApparatusParams, build_apparatus, container_history,
+                                     fill_lattice, in_container, pile_and_flight)
+from mps_scenarios.common import OVERBURDENS, granular_material, script_main
 
 NAME = "cargo_dump"
 DESCRIPTION = "grains or water dumped from a container through a bottom opening; angle of repose"

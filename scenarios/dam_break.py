@@ -30,8 +30,8 @@ from multiphase_mps.geometry import block, jitter, plate
 from multiphase_mps.operators import MATERIAL
 from multiphase_mps.pile import repose, speed_stats
 
-from .common import (OVERBURDENS, domain_around, fall_velocity, granular_material, require_resolution,
-                     script_main, tank_walls)
+from mps_scenarios.common import (OVERBURDENS, domain_around, fall_velocity, granular_material,
+                                  require_resolution, script_main, tank_walls)
 
 NAME = "dam_break"
 DESCRIPTION = "a water column collapses in an open tank; surge front against Koshizuka-Oka and Martin-Moyce"

@@ -35,7 +35,7 @@ from multiphase_mps.operators import MATERIAL
 
 from mps_materials.fluid import cohesive_pressure
 
-from .common import material, script_main
+from mps_scenarios.common import material, script_main
 
 NAME = "droplet"
 DESCRIPTION = "a drop without gravity: Laplace pressure of a round drop, a square drop that rounds"

@@ -24,7 +24,8 @@ from multiphase_mps.analysis import PressureAverager
 from multiphase_mps.geometry import block, jitter
 from multiphase_mps.operators import MATERIAL
 
-from .common import fall_velocity, material, require_resolution, script_main, tank_or_periodic_layer
+from mps_scenarios.common import (fall_velocity, material, require_resolution, script_main,
+                                  tank_or_periodic_layer)
 
 NAME = "hydrostatic"
 DESCRIPTION = "a resting water column in an open tank, against p = rho g (h - z)"

@@ -41,8 +41,8 @@ from multiphase_mps import InputError, ParticleBlock, Probe, RunParams, Scene, p
 from multiphase_mps.geometry import block, jitter
 from multiphase_mps.operators import MATERIAL
 
-from .common import (OVERBURDENS, domain_around, fall_velocity, load_material, periodic_layer,
-                     require_resolution, script_main, tank_walls)
+from mps_scenarios.common import (OVERBURDENS, domain_around, fall_velocity, load_material,
+                                  periodic_layer, require_resolution, script_main, tank_walls)
 
 NAME = "inclined_plane"
 #: a launched layer's deceleration is fitted while its central third is faster than this share

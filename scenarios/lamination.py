@@ -30,9 +30,9 @@ from multiphase_mps.mixing import flank_laminae, segregation_index
 from multiphase_mps.operators import MATERIAL
 from multiphase_mps.pile import repose, speed_stats
 
-from .apparatus import (ApparatusParams, below_container, build_apparatus, container_history,
-                        in_container, layered_fill, pile_and_flight)
-from .common import OVERBURDENS, script_main
+from mps_scenarios.apparatus import (ApparatusParams, below_container, build_apparatus,
+                                     container_history, in_container, layered_fill, pile_and_flight)
+from mps_scenarios.common import OVERBURDENS, script_main
 
 NAME = "lamination"
 DESCRIPTION = "three grain populations dumped as six layers sort into density-specific laminae"

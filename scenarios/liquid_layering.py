@@ -28,9 +28,9 @@ from multiphase_mps.mixing import interface, layering_disorder
 from multiphase_mps.operators import MATERIAL
 from multiphase_mps.pile import repose, speed_stats
 
-from .apparatus import (ApparatusParams, below_container, build_apparatus, container_history,
-                        in_container, layered_fill)
-from .common import script_main
+from mps_scenarios.apparatus import (ApparatusParams, below_container, build_apparatus,
+                                     container_history, in_container, layered_fill)
+from mps_scenarios.common import script_main
 
 NAME = "liquid_layering"
 DESCRIPTION = "three liquids dumped as six layers separate into flat layers ordered by density"
@@ -129,7 +129,8 @@ def postprocess(result) -> dict:
     return {"densities": rho.tolist(), "nu": p.nu, "mean_heights": heights, "ordered_by_density": ordered,
             "interfaces": interfaces, "max_interface_tilt_deg": max(tilts) if tilts else None,
             "surface_range": float(np.nanmax(h) - np.nanmin(h)) if np.isfinite(h).any() else None,
-            "floor_coverage": float(np.isfinite(h).mean()),
+            # no liquid under the container yet (a run stopped early): no profile, nothing covered
+            "floor_coverage": float(np.isfinite(h).mean()) if h.size else 0.0,
             "liquid_in_container": int(in_container(x, p).sum()),
             "rest_time": settling_time(t, rms, threshold), "rest_threshold_rms_speed": threshold,
             "layering_time": settling_time(td, dis, LAYERED), "layering_threshold": LAYERED,

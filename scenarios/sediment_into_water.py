@@ -41,9 +41,10 @@ from multiphase_mps.pile import repose, speed_stats, surface_profile
 
 from mps_materials.drag_kernels import richardson_zaki_exponent, terminal_velocity
 
-from .apparatus import WALL_CELLS, ApparatusParams, build_apparatus, fill_lattice, in_container
-from .common import (fall_velocity, granular_material, material, require_resolution, script_main,
-                     tank_or_periodic_layer)
+from mps_scenarios.apparatus import (WALL_CELLS, ApparatusParams, build_apparatus, fill_lattice,
+                                     in_container)
+from mps_scenarios.common import (fall_velocity, granular_material, material, require_resolution,
+                                  script_main, tank_or_periodic_layer)
 
 NAME = "sediment_into_water"
 DESCRIPTION = "sand dumped into a water-filled tank (or a settling suspension, against Richardson-Zaki)"

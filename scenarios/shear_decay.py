@@ -35,7 +35,7 @@ from multiphase_mps import InputError, ParticleBlock, Probe, RunParams, Scene, W
 from multiphase_mps.geometry import block, jitter, plate
 from multiphase_mps.operators import MATERIAL
 
-from .common import material, require_resolution, script_main
+from mps_scenarios.common import material, require_resolution, script_main
 
 NAME = "shear_decay"
 DESCRIPTION = "a shear profile between two plates decays by viscosity, against the Stokes solution"

@@ -29,8 +29,8 @@ from multiphase_mps.config import MAX_DENSITY_RATIO
 from multiphase_mps.geometry import block, jitter
 from multiphase_mps.operators import MATERIAL
 
-from .common import (domain_around, fall_velocity, material, require_resolution, script_main,
-                     tank_walls)
+from mps_scenarios.common import (domain_around, fall_velocity, material, require_resolution,
+                                  script_main, tank_walls)
 
 NAME = "two_layer_hydrostatic"
 DESCRIPTION = "a heavy liquid under a light one at rest, against the piecewise hydrostatic pressure"

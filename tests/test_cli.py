@@ -1,7 +1,10 @@
 """The command line: the output contract, bad input (exit 2, one line, nothing written), blow-ups."""
 import json
 import os
+import subprocess
+import sys
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -124,6 +127,10 @@ MORE_BAD = [
     (["hydrostatic", "--set", "=3"], {}, "--set"),
     (["hydrostatic", "--set", "l0=0.02", "--set", "l0=0.01"], {}, "l0"),  # given twice
     (["hydrostatic", "--checkpoint-every", "0"], {}, "--checkpoint-every"),
+    (["hydrostatic", "--checkpoint-every", "nan"], {}, "--checkpoint-every"),
+    (["hydrostatic", "--max-steps", "-5"], {}, "--max-steps"),
+    (["hydrostatic", "--max-steps", "0"], {}, "--max-steps"),
+    (["dam_break", "--set", "material={folder}"], {}, "material"),     # a folder, not a file
     (["dam_break", "--set", "material={plasma}"], {"plasma": 'model = "plasma"\n'}, "model"),
     (["dam_break", "--set", "material={nomodel}"], {"nomodel": "[parameters]\ndensity = 1.0\n"}, "model"),
     (["dam_break", "--set", "material={colour}"],
@@ -165,7 +172,7 @@ MORE_BAD = [
 def test_more_bad_input_in_process(tmp_path, capsys, args, files, field):
     from multiphase_mps.cli import main
 
-    paths = {}
+    paths = {"folder": tmp_path}
     for name, text in files.items():
         paths[name] = tmp_path / f"{name}.toml"
         paths[name].write_text(text)
@@ -199,6 +206,22 @@ def test_used_or_unwritable_output_folder(tmp_path):
     blocker.write_text("x")
     r = run_mps(["run", "dam_break", "--out", str(blocker / "x"), *COARSE])
     assert r.returncode == 2 and "--out" in r.stderr
+    # a folder the system will not let anyone create (root passes the permission checks there)
+    if os.path.isdir("/proc/self"):
+        r = run_mps(["run", "dam_break", "--out", "/proc/mps_no_such/x", *COARSE])
+        assert r.returncode == 2 and "--out" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_overwrite_replaces_a_run_only(tmp_path):
+    """--overwrite empties the folder: a folder of the user's own files is refused, not wiped."""
+    mine = tmp_path / "mine"
+    (mine / "sub").mkdir(parents=True)
+    (mine / "notes.txt").write_text("field notes")
+    (mine / "sub" / "survey.csv").write_text("x,z\n")
+    r = run_mps(["run", "dam_break", "--out", str(mine), "--overwrite", *COARSE])
+    assert r.returncode == 2 and "--out" in r.stderr and "summary.json" in r.stderr, r.stderr
+    assert (mine / "notes.txt").read_text() == "field notes"
+    assert (mine / "sub" / "survey.csv").exists() and len(list(mine.iterdir())) == 2
 
 
 def test_unstable_run_stops_with_diagnostic_and_keeps_its_state(tmp_path):
@@ -206,6 +229,8 @@ def test_unstable_run_stops_with_diagnostic_and_keeps_its_state(tmp_path):
     r = run_mps(["run", "dam_break", "--out", str(out), "--set", "l0=0.01", "--set", "dt=0.02",
                  "--unsafe-dt", "--set", "end_time=1", "--set", "frame_dt=0.02", "--quiet"])
     assert r.returncode == 3, (r.stdout, r.stderr)
+    # --quiet silences the log, not the error: the diagnostic's line is on stderr
+    assert "error: unstable at step" in r.stderr and "limit:" in r.stderr, r.stderr
     s = json.loads((out / "summary.json").read_text())
     d = s["diagnostic"]
     assert s["status"] == "unstable" and d["step"] >= 1 and d["time"] > 0
@@ -216,3 +241,39 @@ def test_unstable_run_stops_with_diagnostic_and_keeps_its_state(tmp_path):
     last = RunState.load(out / "last_good_state.npz")
     assert last.step == d["step"] - 1 and np.all(np.isfinite(last.arrays["x"]))
     ET.parse(out / "frames.pvd")  # still a valid series
+
+
+SCENARIO_SCRIPTS = sorted(p for p in (Path(__file__).resolve().parent.parent / "scenarios").glob("*.py")
+                          if "script_main(NAME)" in p.read_text())
+
+
+@pytest.mark.parametrize("script", SCENARIO_SCRIPTS, ids=[p.stem for p in SCENARIO_SCRIPTS])
+def test_a_scenario_file_runs_as_a_script(tmp_path, script):
+    """README "Running": ``python scenarios/NAME.py --set ...`` is ``mps run NAME --set ...``
+    (each file imports its siblings by the installed package's name, so it runs as a script)."""
+    out = tmp_path / "bad"
+    r = subprocess.run([sys.executable, str(script), "--set", "no_such_parameter=1", "--out", str(out)],
+                       capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1 and "no_such_parameter" in lines[0], r.stderr
+    assert not out.exists()
+
+
+def test_the_script_form_runs_a_scenario(tmp_path):
+    out = tmp_path / "run"
+    script = Path(__file__).resolve().parent.parent / "scenarios" / "dam_break.py"
+    r = subprocess.run([sys.executable, str(script), "--out", str(out), *COARSE], capture_output=True,
+                       text=True, timeout=600, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert json.loads((out / "summary.json").read_text())["status"] == "completed"
+
+
+def test_a_materials_path_that_is_not_a_folder_is_named(tmp_path, monkeypatch, capsys):
+    """A mistyped MPS_MATERIALS_PATH would otherwise surface as an "unknown material"."""
+    from multiphase_mps.cli import main
+
+    monkeypatch.setenv("MPS_MATERIALS_PATH", str(tmp_path / "no_such_folder"))
+    code = main(["run", "dam_break", "--out", str(tmp_path / "run"), "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and err[0].startswith("error: MPS_MATERIALS_PATH"), err
+    assert not (tmp_path / "run").exists()

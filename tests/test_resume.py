@@ -154,10 +154,20 @@ def test_resume_refuses_what_it_cannot_continue(tmp_path, uninterrupted):
     for args, field in ((["--resume", str(uninterrupted), "--set", "l0=0.02"], "l0"),
                         (["--resume", str(uninterrupted), "--out", str(tmp_path / "x")], "--out"),
                         (["hydrostatic", "--resume", str(uninterrupted)], "scenario"),
-                        (["--resume", str(tmp_path)], "--resume")):
+                        (["--resume", str(tmp_path)], "--resume"),
+                        (["--resume", str(uninterrupted / "frames.pvd")], "--resume")):
         r = run_mps(["run", *args, "--quiet"])
         lines = r.stderr.strip().splitlines()
         assert r.returncode == 2 and len(lines) == 1 and field in lines[0], r.stderr
+    # a checkpoint cut short (a full disk, an interrupted copy) is refused, not a zipfile traceback
+    cut = tmp_path / "cut"
+    subprocess.run(["cp", "-r", str(uninterrupted), str(cut)], check=True)
+    data = (cut / "checkpoint.npz").read_bytes()
+    (cut / "checkpoint.npz").write_bytes(data[:1000])
+    r = run_mps(["run", "--resume", str(cut), "--set", "end_time=0.3", "--quiet"])
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1 and "not a readable checkpoint" in lines[0], r.stderr
+    assert (cut / "checkpoint.npz").read_bytes() == data[:1000]  # nothing written
     # extending a finished run is allowed: it goes on from its final checkpoint
     frames = len(read_pvd(uninterrupted))
     copy = tmp_path / "extended"

@@ -33,9 +33,9 @@ class PaperResult:
 
 def check_out(out: Path, preset: Preset) -> None:
     """The report folder is new, or holds a report of the same preset."""
-    from ..run import check_out_dir
+    from ..run import check_writable
 
-    check_out_dir(out, overwrite=True)
+    check_writable(out)
     try:
         old = json.loads((out / REPORT_JSON).read_text()).get("preset")
     except (OSError, ValueError, AttributeError):

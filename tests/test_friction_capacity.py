@@ -9,6 +9,8 @@ The lattice factor weighs the one-row pairs by 2 and each two-row pair by 1 (K =
 holds 4 (R - 1/2) mu rho g l0 against the mu sigma_n = 4 R mu rho g l0 that the coulomb scaling's
 K = 4 promises: a ratio of (R - 1/2) / R. The top plane has no two-row pair from above, so 2/4.
 """
+import math
+
 import pytest
 
 from tests.benchmark_scripts import load_script
@@ -32,7 +34,7 @@ def test_each_plane_holds_what_eqs_8_and_9_give_a_lattice(level_layer):
 @pytest.mark.parametrize("tilt", [0.0, 5.0])
 def test_the_coulomb_scaling_holds_mu_sigma_n_on_every_interior_plane(tilt):
     """The coulomb scaling's own settings (contact overburden, tent column; session 20): every
-    plane clear of the floor and the top holds mu sigma_n within 3 %, level and on a slope. On
+    plane clear of the floor and the top holds mu sigma_n, level and on a slope. On
     the slope the column is the vertical one, 1/cos(alpha) of the depth, against sigma_n's
     cos(alpha): 1/cos(5 deg) = 1.004 above the level value. (With Eq. 9 as written and the step
     window the same planes held 0.75 to 1.30 at 5 deg, docs/grains.md; with the tent column at
@@ -40,8 +42,11 @@ def test_the_coulomb_scaling_holds_mu_sigma_n_on_every_interior_plane(tilt):
     r = load_script("friction_capacity").plane_ratios(tilt, "coulomb", mu=0.4, rows=10)
     assert (r["overburden"], r["column"]) == ("contact", "tent")
     ratios = r["plane_ratio_floor_up"]
+    expected = 1.0 / math.cos(math.radians(tilt))
     for k in range(2, 9):
-        assert ratios[k] == pytest.approx(1.0, abs=0.03), (k, ratios)
+        # within 0.2 %: measured 1.0000 level and 1.0040 to 1.0048 at 5 deg, so a lost (or
+        # doubled) 1/cos factor, 0.4 %, shows
+        assert ratios[k] == pytest.approx(expected, abs=2e-3), (k, ratios)
 
 
 def test_the_contact_overburden_holds_mu_sigma_n_on_every_interior_plane():

@@ -16,7 +16,7 @@ import pytest
 
 from multiphase_mps import cli
 from multiphase_mps.paper import (PRESETS, REPORT, REPORT_JSON, STUDIES, SWEEPS, build_paper,
-                                  chart_matplotlib, chart_pyvista, plan)
+                                  chart_matplotlib, plan)
 
 from .conftest import run_mps
 from .scenarios.test_render import _can_render
@@ -184,7 +184,7 @@ def test_paper_preset_has_the_papers_particle_counts():
 @needs_gl
 def test_charts_without_matplotlib_are_drawn_by_pyvista(tmp_path):
     """Where matplotlib is not installed the line charts come from pyvista's off-screen charts
-    (in the rendering child): both back ends draw the same spec."""
+    (in the rendering child): each back end draws the same spec into a valid PNG."""
     from multiphase_mps.paper import Report, _preset, draw
 
     spec = {"title": "angle against mu", "xlabel": "mu", "ylabel": "angle [deg]", "xlim": [0, 0.4],
@@ -202,7 +202,6 @@ def test_charts_without_matplotlib_are_drawn_by_pyvista(tmp_path):
     _valid_png(tmp_path / "by_pyvista.png")
     chart_matplotlib(spec, tmp_path / "by_matplotlib.png")
     _valid_png(tmp_path / "by_matplotlib.png")
-    assert callable(chart_pyvista)
 
 
 def test_cli_bad_input_and_dry_run(tmp_path, capsys):

@@ -1,5 +1,6 @@
 """The collision model conserves momentum and never raises kinetic energy."""
 import numpy as np
+import pytest
 
 from multiphase_mps.collision import collide
 from multiphase_mps.neighbors import NeighborList
@@ -54,6 +55,18 @@ def test_random_cloud_of_many_contacts():
     assert np.isclose(e0 - e1, de)
 
 
+def test_a_particle_hitting_a_wall_rebounds_with_b_and_the_wall_stays():
+    """A wall particle (inverse mass 0) takes no impulse: the fluid particle's normal velocity
+    is reversed times b, its tangential one kept."""
+    x = np.array([[0.0, 0.4], [0.0, -0.5]])   # 0.9 apart, inside a = 0.97
+    v = np.array([[0.3, -1.0], [0.0, 0.0]])
+    nc, de = run(x, v, np.array([1.0, 0.0]), np.array([0, 1], np.int8))
+    assert nc == 1
+    np.testing.assert_allclose(v[0], [0.3, 0.2], atol=1e-14)   # -b times the approach, 1 m/s
+    assert np.array_equal(v[1], [0.0, 0.0]) and np.array_equal(x[1], [0.0, -0.5])
+    assert de == pytest.approx(0.5 * (1 - 0.2 ** 2) * 1.0)
+
+
 def test_wall_particles_do_not_move_and_energy_does_not_rise():
     rng = np.random.default_rng(5)
     xw = np.stack([np.arange(20) * 1.0, np.full(20, -0.5)], 1)
@@ -64,7 +77,8 @@ def test_wall_particles_do_not_move_and_energy_does_not_rise():
     inv_mass = np.concatenate([np.ones(40), np.zeros(20)])
     _, e0 = momentum(v, inv_mass)
     xw0 = x[40:].copy()
-    run(x, v, inv_mass, kind)
+    nc, _ = run(x, v, inv_mass, kind)
     _, e1 = momentum(v, inv_mass)
+    assert nc > 0 and e1 < e0  # contacts happened (the checks below are not vacuous)
     assert e1 <= e0 + 1e-12
     assert np.array_equal(x[40:], xw0) and np.all(v[40:] == 0)

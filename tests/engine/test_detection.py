@@ -97,7 +97,11 @@ def test_a_healthy_column_passes_every_check():
     for _ in range(20):
         sim.step()
     a = sim.state.arrays
-    assert a["n"][a["kind"] == MATERIAL].max() < 0.8 * sim.cfg.density_bound * sim.lattice.n0
+    rows = a["kind"] == MATERIAL
+    # far from every bound: n within 1 % of n0 (measured 1.0017 n0 after 20 steps) against the
+    # collapse check's 1.5 n0, speeds a hundredth of U (measured 0.0095 U) against its 5 U
+    assert a["n"][rows].max() < 1.01 * sim.lattice.n0
+    assert np.linalg.norm(a["v"][rows], axis=1).max() < 0.02 * sim.scene.velocity_scale
 
 
 def test_a_particle_thrown_over_the_wall_escapes_and_the_run_goes_on():

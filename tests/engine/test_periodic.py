@@ -124,7 +124,9 @@ def test_pressure_gradient_across_the_seam_equals_the_gradient_inside():
     az = acc[inner, 1]
     np.testing.assert_allclose(az, az[0], rtol=1e-9)
     np.testing.assert_allclose(acc[inner, 0], 0.0, atol=1e-9 * abs(az[0]))
-    assert az[0] == pytest.approx(9.81, rel=0.05)  # -(1/rho) dp/dz, the lattice's own accuracy
+    # -(1/rho) dp/dz: exact for a linear field where the neighbourhood is a full lattice
+    # (sum_j r_ij r_ij / r^2 w_ij = n0 / d I), so a seam that lost or doubled a pair shows
+    assert az[0] == pytest.approx(9.81, rel=1e-9)
 
 
 def test_bulk_volume_of_a_periodic_lattice_is_exact():
@@ -325,10 +327,15 @@ def test_accumulated_weight_is_the_same_beside_the_seam_as_inside(column):
     for r in range(rows.max() + 1):
         row = p_h[rows == r]
         np.testing.assert_allclose(row, row[0], rtol=1e-9)  # the window sums round off
-    # and the columns are whole: the base row carries about the nine rows above it per row
-    # crossed along gravity (tent: (R - z) / cos(alpha), the vertical overburden)
+    # and the columns are whole across the seam: the base row carries the nine rows above it
+    # along the vertical, 9 / cos(alpha) (tent; within 2 % as in tests/materials/test_granular.py),
+    # or Eq. 8's step window's overcount of 1.3 grains per row where the tilted column passes
+    # between two lattice columns (12 rows at 5 and 11 deg on a level lattice; 11.0 here)
     base = p_h[rows == 0][0] / (rho * g)
-    assert base > 8.5
+    if column == "tent":
+        assert base == pytest.approx(9.0 / np.cos(a), rel=0.02)
+    else:
+        assert 9.0 / np.cos(a) < base < 1.3 * 9.0 / np.cos(a)
 
 
 @pytest.mark.parametrize("tilt_deg, period_rows, depth_rows", [(30.0, 5, 20), (10.0, 6, 40)])

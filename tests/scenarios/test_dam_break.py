@@ -35,7 +35,9 @@ def check(m):
     assert m["rms_Z_vs_koshizuka_oka_mps"] <= 0.10
     assert m["rms_Z_vs_martin_moyce"] <= 0.30
     Z = np.array(m["front"]["Z"])
-    assert abs(Z[0] - 1.0) < 0.03  # the front starts at the column face
+    # the front tracker reads the column's face at t = 0 (a check of the metric, whose Z feeds
+    # both RMS errors above, not of the flow)
+    assert abs(Z[0] - 1.0) < 0.03
 
 
 def test_dam_break_front_default_resolution():

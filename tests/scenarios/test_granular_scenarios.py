@@ -55,7 +55,13 @@ def test_granular_dam_break_dune_face_is_a_slope(dam_breaks):
 
 
 def test_accumulated_weight_matches_the_ppe_pressure_of_a_resting_granular_layer():
-    """Eq. 8 in N/m3 times l0, plus the half cell of the particle itself, is rho g (h - z)."""
+    """Eq. 8 in N/m3 times l0, plus the half cell of the particle itself, is rho g (h - z).
+
+    Within 7.5 % RMS: measured 5.5 % (session 30), most of it a mean offset of +4.9 %: the PPE's
+    pressure is lower than the column's weight where friction on the two side walls carries part
+    of it, about mu_wall h / W = 0.2 x 0.1 / 0.4 = 5 % at the base of this layer (the PPE's
+    pressure is isotropic, so the walls feel the full rho g z). 7.5 % is that share and the PPE's
+    2.5 % hydrostatic accuracy in a resting column (README, engine)."""
     res = _run("hydrostatic", material="grains_mu02", l0=0.01, width=0.4, water_height=0.1,
                end_time=0.6, settle_time=0.3)
     a = res.sim.state.arrays
@@ -65,7 +71,8 @@ def test_accumulated_weight_matches_the_ppe_pressure_of_a_resting_granular_layer
     deep = x[:, -1] < x[:, -1].max() - 2.5 * l0
     column = ph[deep] * l0 + 0.5 * rho * g * l0
     rel = (column - p[deep]) / p[deep]
-    assert np.sqrt(np.mean(rel ** 2)) < 0.10
+    assert np.sqrt(np.mean(rel ** 2)) < 0.075
+    assert 0.0 < np.mean(rel) < 0.05 + 0.025  # the column is heavier by the walls' share
     # the layer is at rest: 99th-percentile speed under 0.01 sqrt(g l0) (method.md section 3)
     speed = np.linalg.norm(a["v"][rows], axis=1)
     assert np.percentile(speed, 99) < 0.01 * math.sqrt(g * l0)
@@ -78,9 +85,10 @@ def test_water_in_the_cargo_dump_spreads_over_the_whole_floor_and_ends_flat():
     # particles, 2 % of the fill at l0 = 1 cm)
     assert m["fraction_in_container"] < 0.03
     assert m["floor_coverage"] > 0.95
-    depth = 0.068 / 1.0  # the fill spread over the 1 m floor
-    # no angle of repose: the free surface varies by less than the mean depth
-    assert m["surface_range"] < depth
+    # no angle of repose: the free surface is flat within 3 l0 (measured 1.85 l0 after 2.5 s,
+    # session 30): a particle surface steps by l0 from bin to bin, and the spread water still
+    # carries its waves; the fill spread over the 1 m floor is 0.068 m (6.8 l0) deep
+    assert m["surface_range"] < 3 * 0.01
 
 
 def test_mu_for_a_fluid_is_refused_before_any_compute():
@@ -185,34 +193,42 @@ def test_an_infinite_layer_rests_and_slides_within_2_degrees_of_atan_mu(mu, dim)
 
 def test_a_sliding_layer_accelerates_as_coulombs_law_says():
     """Above the threshold (2.5 deg) the central third accelerates at g (sin(alpha) - mu cos(alpha))
-    = 0.44 m/s^2, within 25 %: 0.37 when written (session 20; the run of the test above)."""
+    = 0.44 m/s^2: 0.371 measured (sessions 20 and 30; the run of the test above), 15 % short.
+    Within 20 %: the 2D layer slides against the friction of a lattice tilted against gravity,
+    whose tent column holds mu sigma_n on its planes within 3 % (tests/test_friction_capacity.py),
+    plus the thrust of the layer's free faces, which the PPE's isotropic pressure makes a
+    liquid's (rho g h^2 / 2 on each face, docs/grains.md). The acceleration is a small difference
+    of gravity and friction: 20 % of it is 4.5 % of the friction force."""
     m = _tilted(0.2, math.degrees(math.atan(0.2)) + 2.5)
-    assert m["acceleration_measured"] == pytest.approx(m["acceleration_coulomb"], rel=0.25)
+    assert m["acceleration_measured"] == pytest.approx(m["acceleration_coulomb"], rel=0.20)
 
 
 def test_a_launched_layer_decelerates_as_coulombs_law_says():
     """The issue's "a sliding block decelerates as Coulomb's law says": below the threshold
     (5 deg against atan(0.2) = 11.3 deg) a layer launched down the slope slows at
     g (sin(alpha) - mu cos(alpha)) = -1.10 m/s^2 until it stops. The fit covers the sliding phase
-    only (``LAUNCH_FIT_FLOOR``); 25 % as for the accelerating layer. About 12 s. Measured when
-    written (session 20): -1.27 m/s^2; -1.57 with Eq. 8's step window, whose 1.3 grains per row
+    only (``LAUNCH_FIT_FLOOR``); 20 % as for the accelerating layer. About 12 s. Measured
+    (sessions 20 and 30): -1.27 m/s^2, 15.5 % over; -1.57 with Eq. 8's step window, whose 1.3 grains per row
     on the tilted lattice made the friction stage take -2.27 m/s^2 of the layer's momentum
     against mu g cos(alpha) = 1.96 (docs/grains.md)."""
     res = _run("inclined_plane", mu=0.2, scaling="coulomb", tilt_deg=5, initial_speed=0.5, l0=0.01,
                layer_depth=0.1, layer_length=1.2, floor_length=2.4, end_time=0.6, settle_time=0.02)
     m = res.metrics
     assert m["acceleration_coulomb"] == pytest.approx(9.81 * (math.sin(math.radians(5)) - 0.2 * math.cos(math.radians(5))))
-    assert m["acceleration_measured"] == pytest.approx(m["acceleration_coulomb"], rel=0.25)
+    assert m["acceleration_measured"] == pytest.approx(m["acceleration_coulomb"], rel=0.20)
 
 
 def test_a_launched_layer_between_smooth_side_walls_decelerates_as_coulombs_law_says_in_3d():
     """The 3D half: a layer 4 l0 wide between side walls that take no friction
     (``side_wall_friction=0``, plane strain), launched as in 2D, 0.6 m long. Measured when written
-    (session 20): -1.15 m/s^2 against Coulomb's -1.10; with rough side walls -2.23, their
-    friction counting too. About 25 s."""
+    (sessions 20 and 30): -1.15 m/s^2 against Coulomb's -1.10, 4.7 % over; with rough side walls
+    -2.23, their friction counting too. Within 10 %: the 3D tent column's planes hold mu sigma_n
+    within 3 % and the layer's free faces push as in 2D (a smaller share here: 4.7 % against
+    15 %). 10 % of the deceleration is 5.6 % of the friction force (20 % in 2D: 11 %); the side
+    walls' friction counted fails by far. About 25 s."""
     res = _run("inclined_plane", dim=3, depth=0.04, side_wall_friction=0.0, mu=0.2, scaling="coulomb",
                tilt_deg=5, initial_speed=0.5, l0=0.01, layer_depth=0.1, layer_length=0.6,
                floor_length=1.2, end_time=0.5, settle_time=0.02)
     m = res.metrics
     assert "wall_friction" in res.sim.state.arrays  # the smooth sides are in the run's state
-    assert m["acceleration_measured"] == pytest.approx(m["acceleration_coulomb"], rel=0.25)
+    assert m["acceleration_measured"] == pytest.approx(m["acceleration_coulomb"], rel=0.10)

@@ -54,11 +54,11 @@ def test_hydrostatic_column_at_rest(case, request):
 
 def test_hydrostatic_2d_column_without_the_pair_stabilisation_does_not_rest():
     """ds_distance = 0 switches it off: the consistent gradient alone has no pair repulsion and
-    the column does not come to rest (measured: 0.30 sqrt(g h) at l0 = 1 cm); this is why the
-    stabilisation is on by default."""
+    the column does not come to rest (measured: 0.30 sqrt(g h) at l0 = 1 cm, thirty times the
+    rest bound); this is why the stabilisation is on by default."""
     res = simulate("hydrostatic", {"l0": "0.01", "ds_distance": "0"}, out=None, progress=False,
                    log=lambda *a, **k: None)
-    assert res.status != "completed" or res.metrics["max_speed_ratio"] > 0.01
+    assert res.status == "completed" and res.metrics["max_speed_ratio"] > 0.1
 
 
 @pytest.mark.slow

@@ -6,7 +6,10 @@ Runs, through ``mps run`` (and ``mps run --resume`` for the pile, which first se
 judges the written frames after the settling time:
 
 - creep: the 99th-percentile speed against 0.01 sqrt(g l0), and the largest speed;
-- the pile's surface-profile drift (:func:`multiphase_mps.pile.profile_drift`) against 0.5 l0;
+- the pile's surface-profile drift (:func:`multiphase_mps.pile.profile_drift`, the largest change
+  of any bin) against 0.5 l0; beside it, not judged, the RMS change over the bins and how many
+  bins moved by more than 0.5 l0 (one grain rolling down a flank moves a bin by about l0, a
+  creeping flank moves many bins a little);
 - pressure noise (water): the standard deviation over the interior (below the top 3 layers) of
   (p - rho g (h - z)) / (rho g h), h the measured water height, per frame; its largest value
   against 2 %;
@@ -141,6 +144,10 @@ def judge(run_dir: Path, settle: float, kind: str) -> dict:
         m1 = repose(pile(last)[0], l0, 0.0, (-half, half))
         h0 = np.array([np.nan if h is None else h for h in m0["profile_h"]])
         h1 = np.array([np.nan if h is None else h for h in m1["profile_h"]])
+        both = np.isfinite(h0) & np.isfinite(h1)
+        dh = np.abs(h1[both] - h0[both])
+        res.update(profile_drift_rms_m=float(np.sqrt(np.mean(dh ** 2))) if dh.size else None,
+                   profile_bins_moved=int(np.sum(dh > 0.5 * l0)), profile_bins=int(dh.size))
         res.update(profile_drift_m=profile_drift(np.where(np.isfinite(h1), h0, np.nan),
                                                  np.where(np.isfinite(h0), h1, np.nan)),
                    profile_drift_limit_m=0.5 * l0, angle_start_deg=m0["angle_mean_deg"],
@@ -162,7 +169,7 @@ def main(argv=None) -> int:
     ap.add_argument("--rest", type=float, default=60.0, help="simulated seconds of rest")
     ap.add_argument("--out", default="benchmarks/results/long_rest")
     ap.add_argument("--jobs", type=int, default=2)
-    ap.add_argument("--cases", default="pile,pile_wide,column,column_ds0")
+    ap.add_argument("--cases", default="pile,pile_wide,pile_wide_contact,column,column_ds0")
     # the pile must be at rest when its rest begins: with the session-25 code the coarse dump's
     # pile is still settling at 4 s (99th-percentile speed 11.3 mm/s against the 3.1 mm/s bound,
     # 4.3 at 6 s) and first under the bound at 8 s; judged from 4 s its 60 s "rest" measured the

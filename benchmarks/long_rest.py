@@ -100,7 +100,8 @@ def volume(s, first, last, pile_ids=None) -> dict:
             nf = number_density(x, walls, re)
             out[f"volume{suffix}_{when}"] = (interior_volume(x, walls, sel, l0) if sel.any()
                                              else float("nan"))
-            out[f"n_ratio{suffix}_{when}"] = float(np.mean(nf[sel]) / n0 - 1.0) if sel.any() else float("nan")
+            out[f"n_ratio{suffix}_{when}"] = (float(np.mean(nf[sel]) / n0 - 1.0) if sel.any()
+                                              else float("nan"))
         out[f"volume{suffix}_drift"] = out[f"volume{suffix}_end"] - out[f"volume{suffix}_start"]
         out[f"n_ratio{suffix}_drift"] = out[f"n_ratio{suffix}_end"] - out[f"n_ratio{suffix}_start"]
     if pile_ids is not None:

@@ -209,8 +209,8 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--set", action="append", metavar="NAME=VALUE", default=[],
                    help="set a scenario parameter (repeatable); `mps list --details` lists them")
     r.add_argument("--plot", action="store_true", help="render PNG snapshots (pyvista, off-screen)")
-    r.add_argument("--overwrite", action="store_true", help="replace the earlier run in the output folder (one that holds "
-                   "summary.json)")
+    r.add_argument("--overwrite", action="store_true",
+                   help="replace the earlier run in the output folder (one that holds summary.json)")
     r.add_argument("--unsafe-dt", action="store_true", help="let a fixed dt pass its stability limit")
     r.add_argument("--max-steps", type=int, default=None, help="stop after this many steps")
     r.add_argument("--resume", metavar="DIR",

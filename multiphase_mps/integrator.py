@@ -44,30 +44,52 @@ from .terms import Context, Stage
 from .timing import StageTimer
 
 
+#: the energy ledger's sums run over this many fixed chunks of the particle rows, in parallel,
+#: and add the chunks' partial sums in order: the same floating-point sum on any thread count
+#: (a prange reduction into one scalar adds in the order the threads split the loop, so the
+#: ledger's kinetic energies differed by 4e-10 between 1 and 2 threads)
+LEDGER_CHUNKS = 64
+
+
 @njit(cache=True, parallel=True)
 def _kinetic_work(dest, inv_mass, v, a_before, a_after, dt):
     """sum_i m_i v_i . (a_after - a_before)_i dt: the work a term does in the prediction."""
-    s = 0.0
+    n = dest.shape[0]
     dim = v.shape[1]
-    for q in prange(dest.shape[0]):
-        i = dest[q]
-        d = 0.0
-        for ax in range(dim):
-            d += v[i, ax] * (a_after[i, ax] - a_before[i, ax])
-        s += d / inv_mass[i]
+    part = np.zeros(LEDGER_CHUNKS)
+    for c in prange(LEDGER_CHUNKS):
+        s = 0.0
+        for q in range(c * n // LEDGER_CHUNKS, (c + 1) * n // LEDGER_CHUNKS):
+            i = dest[q]
+            d = 0.0
+            for ax in range(dim):
+                d += v[i, ax] * (a_after[i, ax] - a_before[i, ax])
+            s += d / inv_mass[i]
+        part[c] = s
+    s = 0.0
+    for c in range(LEDGER_CHUNKS):
+        s += part[c]
     return s * dt
 
 
 @njit(cache=True, parallel=True)
 def _kinetic_energy(dest, inv_mass, v):
-    s = 0.0
+    """sum_i m_i |v_i|^2 / 2 over ``dest`` [J/m in 2D, J in 3D], in fixed chunks (``LEDGER_CHUNKS``)."""
+    n = dest.shape[0]
     dim = v.shape[1]
-    for q in prange(dest.shape[0]):
-        i = dest[q]
-        d = 0.0
-        for ax in range(dim):
-            d += v[i, ax] * v[i, ax]
-        s += 0.5 * d / inv_mass[i]
+    part = np.zeros(LEDGER_CHUNKS)
+    for c in prange(LEDGER_CHUNKS):
+        s = 0.0
+        for q in range(c * n // LEDGER_CHUNKS, (c + 1) * n // LEDGER_CHUNKS):
+            i = dest[q]
+            d = 0.0
+            for ax in range(dim):
+                d += v[i, ax] * v[i, ax]
+            s += 0.5 * d / inv_mass[i]
+        part[c] = s
+    s = 0.0
+    for c in range(LEDGER_CHUNKS):
+        s += part[c]
     return s
 
 

@@ -16,6 +16,7 @@ import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+import numba
 import numpy as np
 
 from . import __version__, registry
@@ -452,7 +453,9 @@ def summary(res: RunResult, base: dict) -> dict:
             "ppe_hierarchies": sim.hierarchy.builds if sim.hierarchy is not None else steps,
             "collisions": sim.collisions,
             "step_retries": sim.step_retries,
-            "neighbour_list_regrowths": sim.nl_old.regrowths + sim.nl_new.regrowths}
+            "neighbour_list_regrowths": sim.nl_old.regrowths + sim.nl_new.regrowths,
+            # of the process that wrote this summary (a resumed run: the last one's)
+            "numba_threads": numba.get_num_threads()}
     return {**base, "status": res.status, "exit_code": res.exit_code, "diagnostic": res.diagnostic,
             "particles": particle_counts(sim), "steps": steps, "simulated_time": sim.state.time,
             "last_dt": sim.state.dt, "wall_time": res.wall_time, "compile_time": res.compile_time,

@@ -1,7 +1,7 @@
 """Checkpoint and resume: a run killed at a random step and resumed writes the frames of an
-uninterrupted run, bit for bit (same machine, same thread count); SIGTERM stops between steps
-with a final checkpoint; accumulating probes and friction impulses survive a resume; the same
-input gives the same output."""
+uninterrupted run, bit for bit (same machine; the thread count does not matter); SIGTERM stops
+between steps with a final checkpoint; accumulating probes and friction impulses survive a
+resume; the same input gives the same output, on 1 and 2 threads alike."""
 import json
 import os
 import random
@@ -131,6 +131,29 @@ def test_same_input_same_output():
     for k, v in a.sim.state.arrays.items():
         assert np.array_equal(v, b.sim.state.arrays[k]), k
     assert a.sim.state.step == b.sim.state.step > 0
+
+
+@pytest.mark.parametrize("sets", [
+    ["dam_break", "--set", "material=grains_mu02", "--set", "l0=0.01", "--set", "end_time=0.1"],
+    ["sediment_into_water", "--set", "end_time=0.05"],
+], ids=["granular_dam_break", "sediment_into_water"])
+def test_the_same_output_on_one_and_two_threads(tmp_path, sets):
+    """Every kernel writes its own row, pair or block (gather form), the PPE solve does not depend
+    on the thread count, and the energy ledger adds fixed chunks in order (``LEDGER_CHUNKS``):
+    the frames and the summary's energy are the same bit for bit on 1 and 2 numba threads (the
+    ledger's kinetic energies differed by 4e-10 before, session 30)."""
+    runs = {}
+    for threads in (1, 2):
+        out = tmp_path / f"t{threads}"
+        r = run_mps(["run", *sets, "--set", "frame_dt=0.05", "--out", str(out), "--quiet"],
+                    env={"NUMBA_NUM_THREADS": str(threads)})
+        assert r.returncode == 0, r.stderr
+        runs[threads] = out
+    same_frames(runs[1], runs[2])
+    s1, s2 = (json.loads((runs[t] / "summary.json").read_text()) for t in (1, 2))
+    assert s1["performance"]["numba_threads"] == 1 and s2["performance"]["numba_threads"] == 2
+    for key in ("steps", "simulated_time", "last_dt", "metrics", "energy", "bulk_volume", "warnings"):
+        assert s1[key] == s2[key], key
 
 
 def test_a_run_without_output_is_the_same_run(tmp_path):

@@ -52,10 +52,12 @@ LEDGER_CHUNKS = 64
 
 
 @njit(cache=True, parallel=True)
-def _kinetic_work(dest, inv_mass, v, a_before, a_after, dt):
-    """sum_i m_i v_i . (a_after - a_before)_i dt: the work a term does in the prediction."""
+def _mass_dot(dest, inv_mass, v, a, b):
+    """sum_i m_i v_i . (a_i - b_i) over ``dest``, in fixed chunks (``LEDGER_CHUNKS``); ``b`` with no
+    rows: none (sum_i m_i v_i . a_i)."""
     n = dest.shape[0]
     dim = v.shape[1]
+    minus_b = b.shape[0] > 0
     part = np.zeros(LEDGER_CHUNKS)
     for c in prange(LEDGER_CHUNKS):
         s = 0.0
@@ -63,34 +65,26 @@ def _kinetic_work(dest, inv_mass, v, a_before, a_after, dt):
             i = dest[q]
             d = 0.0
             for ax in range(dim):
-                d += v[i, ax] * (a_after[i, ax] - a_before[i, ax])
+                d += v[i, ax] * ((a[i, ax] - b[i, ax]) if minus_b else a[i, ax])
             s += d / inv_mass[i]
         part[c] = s
     s = 0.0
     for c in range(LEDGER_CHUNKS):
         s += part[c]
-    return s * dt
-
-
-@njit(cache=True, parallel=True)
-def _kinetic_energy(dest, inv_mass, v):
-    """sum_i m_i |v_i|^2 / 2 over ``dest`` [J/m in 2D, J in 3D], in fixed chunks (``LEDGER_CHUNKS``)."""
-    n = dest.shape[0]
-    dim = v.shape[1]
-    part = np.zeros(LEDGER_CHUNKS)
-    for c in prange(LEDGER_CHUNKS):
-        s = 0.0
-        for q in range(c * n // LEDGER_CHUNKS, (c + 1) * n // LEDGER_CHUNKS):
-            i = dest[q]
-            d = 0.0
-            for ax in range(dim):
-                d += v[i, ax] * v[i, ax]
-            s += 0.5 * d / inv_mass[i]
-        part[c] = s
-    s = 0.0
-    for c in range(LEDGER_CHUNKS):
-        s += part[c]
     return s
+
+
+_NONE = np.zeros((0, 3))
+
+
+def _kinetic_work(dest, inv_mass, v, a_before, a_after, dt):
+    """sum_i m_i v_i . (a_after - a_before)_i dt: the work a term does in the prediction."""
+    return _mass_dot(dest, inv_mass, v, a_after, a_before) * dt
+
+
+def _kinetic_energy(dest, inv_mass, v):
+    """sum_i m_i |v_i|^2 / 2 over ``dest`` [J/m in 2D, J in 3D]."""
+    return 0.5 * _mass_dot(dest, inv_mass, v, v, _NONE[:, : v.shape[1]])
 
 
 @njit(cache=True)

@@ -46,7 +46,7 @@ from pathlib import Path
 
 import numpy as np
 
-from multiphase_mps.audit import audit_run, interior, interior_volume, number_density
+from multiphase_mps.audit import audit_run, dual_volume, interior, number_density
 from multiphase_mps.output import json_safe, read_frame, read_pvd
 from multiphase_mps.pile import profile_drift, repose
 
@@ -82,7 +82,7 @@ def volume(s, first, last, pile_ids=None) -> dict:
     the last frame. By n alone a disordered packing is mostly "surface" (the weight is steep at
     close range): the coarse pile had an interior of 16 to 30 grains whose membership changed
     from frame to frame, and its "drift" was that change. Each frame's volume per particle is
-    the particles' Delaunay shares (:func:`multiphase_mps.audit.interior_volume`), over l0^dim,
+    the particles' Delaunay shares (as :func:`multiphase_mps.audit.interior_volume`), over l0^dim,
     less 1; ``n_ratio_*``: their mean n / n0 - 1 (recorded, not judged: n also changes when the
     packing reorders). With ``pile_ids``, also the part of that set in the pile."""
     n0, l0, re = s["lattice"]["n0"], s["lattice"]["l0"], s["lattice"]["re"]
@@ -94,14 +94,15 @@ def volume(s, first, last, pile_ids=None) -> dict:
     if not len(ids):
         return out | {"volume_start": float("nan"), "volume_end": float("nan")}
     sets = {"": ids} if pile_ids is None else {"": ids, "_pile": ids[np.isin(ids, pile_ids)]}
-    for suffix, chosen in sets.items():
-        for when, (_, x, _, _, idf, walls) in (("start", first), ("end", last)):
+    for when, (_, x, _, _, idf, walls) in (("start", first), ("end", last)):
+        share = dual_volume(np.concatenate([x, walls]))[: len(x)] / l0 ** x.shape[1]  # once a frame
+        nf = number_density(x, walls, re)
+        for suffix, chosen in sets.items():
             sel = np.isin(idf, chosen)
-            nf = number_density(x, walls, re)
-            out[f"volume{suffix}_{when}"] = (interior_volume(x, walls, sel, l0) if sel.any()
-                                             else float("nan"))
-            out[f"n_ratio{suffix}_{when}"] = (float(np.mean(nf[sel]) / n0 - 1.0) if sel.any()
-                                              else float("nan"))
+            v, r = ((np.mean(share[sel]) - 1.0, np.mean(nf[sel]) / n0 - 1.0) if sel.any()
+                    else (np.nan, np.nan))
+            out[f"volume{suffix}_{when}"], out[f"n_ratio{suffix}_{when}"] = float(v), float(r)
+    for suffix in sets:
         out[f"volume{suffix}_drift"] = out[f"volume{suffix}_end"] - out[f"volume{suffix}_start"]
         out[f"n_ratio{suffix}_drift"] = out[f"n_ratio{suffix}_end"] - out[f"n_ratio{suffix}_start"]
     if pile_ids is not None:

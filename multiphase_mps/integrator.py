@@ -74,6 +74,7 @@ def _mass_dot(dest, inv_mass, v, a, b):
     return s
 
 
+#: ``b`` of :func:`_mass_dot` with no rows: no second field
 _NONE = np.zeros((0, 3))
 
 
@@ -84,7 +85,7 @@ def _kinetic_work(dest, inv_mass, v, a_before, a_after, dt):
 
 def _kinetic_energy(dest, inv_mass, v):
     """sum_i m_i |v_i|^2 / 2 over ``dest`` [J/m in 2D, J in 3D]."""
-    return 0.5 * _mass_dot(dest, inv_mass, v, v, _NONE[:, : v.shape[1]])
+    return 0.5 * _mass_dot(dest, inv_mass, v, v, _NONE)
 
 
 @njit(cache=True)

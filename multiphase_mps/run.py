@@ -168,6 +168,9 @@ def _base(scenario, params, sim, overrides, unsafe_dt, command) -> dict:
             "command_line": command or [], "scenario": scenario, "dim": sim.dim,
             "parameters": parameter_table(params), "materials": materials_table(sim),
             "particles": particle_counts(sim),
+            # as built, what the start banner counts: ``particles`` is the end's, without a wall
+            # removed on the way (the dam break's gate at t = 0)
+            "particles_at_start": particle_counts(sim),
             "solver": {k: v for k, v in asdict(sim.cfg).items()},
             "lattice": asdict(sim.lattice),
             "velocity_scale": {"value": sim.scene.velocity_scale, "unit": "m/s",
@@ -251,6 +254,8 @@ def resume(run_dir: Path, end_time: str | None = None, progress: bool = True,
                                      f"an end_time past it (--set end_time=VALUE)")
     # ---------------------------------------------------------------- nothing written before here
     base = _base(scenario, params, sim, overrides, unsafe_dt, old.get("command_line"))
+    # the run's start, not the checkpoint's state
+    base["particles_at_start"] = old.get("particles_at_start", base["particles_at_start"])
     prog.resumed.append({"step": sim.state.step, "time": sim.state.time,
                          "command_line": command or []})
     writer = VTKWriter(run_dir, sim.plan.fields, period=sim.period, origin=sim.origin)

@@ -38,6 +38,9 @@ def test_run_writes_the_output_contract(tmp_path):
     assert np.all(f1["points"][:, 1] == 0.0)  # 2D: y = 0, z up
     s = json.loads((out / "summary.json").read_text())
     assert s["schema_version"] == 1 and s["status"] == "completed"
+    # the gate (a wall removed at t = 0) is counted as built, not at the end
+    start, end = s["particles_at_start"], s["particles"]
+    assert start["water"] == end["water"] and start["total"] > end["total"]
     for key in ("project_version", "command_line", "scenario", "parameters", "materials", "particles",
                 "steps", "simulated_time", "wall_time", "compile_time", "performance", "plan",
                 "energy", "metrics"):

@@ -36,8 +36,8 @@ def same_frames(a, b):
 def same_summaries(a, b):
     sa, sb = (json.loads((d / "summary.json").read_text()) for d in (a, b))
     assert sb["status"] == sa["status"] == "completed"
-    for key in ("steps", "simulated_time", "last_dt", "metrics", "energy", "particles", "bulk_volume",
-                "warnings"):
+    for key in ("steps", "simulated_time", "last_dt", "metrics", "energy", "particles",
+                "particles_at_start", "bulk_volume", "warnings"):
         assert sa[key] == sb[key], key
     assert [t["calls"] for t in sa["plan"]["terms"]] == [t["calls"] for t in sb["plan"]["terms"]]
     assert sb["resumed"] and "resumed" not in sa

@@ -42,6 +42,9 @@ def _cmd_list(args) -> int:
     from . import registry
     from .params import parameters_of
 
+    # read every definition first: a bad file (MPS_MATERIALS_PATH) is one error line, not a list
+    # cut off after its scenarios
+    catalogue = registry.materials_catalogue()
     print("scenarios:")
     for name in sorted(registry.scenarios()):
         mod = registry.scenario(name)
@@ -51,7 +54,7 @@ def _cmd_list(args) -> int:
                 unit = f" [{p.unit}]" if p.unit else ""
                 print(f"      {pname:<18} = {p.default!s:<12} {p.doc}{unit}; {p.allowed()}")
     print("materials:")
-    for row in registry.materials_catalogue():
+    for row in catalogue:
         print(f"  {row['name']:<22} ({row['model']}) {row['description']}")
         if args.details:
             cls = registry.model(row["model"])

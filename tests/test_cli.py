@@ -280,3 +280,16 @@ def test_a_materials_path_that_is_not_a_folder_is_named(tmp_path, monkeypatch, c
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and err[0].startswith("error: MPS_MATERIALS_PATH"), err
     assert not (tmp_path / "run").exists()
+
+
+def test_list_with_a_bad_material_file_is_one_error_line(tmp_path, monkeypatch, capsys):
+    """`mps list` reads every definition before it prints: a broken file in MPS_MATERIALS_PATH is
+    one error line naming it (exit 2), not a list cut off after its scenarios."""
+    from multiphase_mps.cli import main
+
+    (tmp_path / "broken.toml").write_text("model = \n")
+    monkeypatch.setenv("MPS_MATERIALS_PATH", str(tmp_path))
+    code = main(["list"])
+    out, err = capsys.readouterr()
+    assert code == 2 and out == "" and len(err.strip().splitlines()) == 1
+    assert "broken.toml" in err and "TOML" in err

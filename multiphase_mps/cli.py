@@ -16,6 +16,14 @@ from pathlib import Path
 from .errors import InputError, SimulationUnstable
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse's own errors (an unknown option, an option's value of the wrong type) as the one
+    line of every other bad input, exit code 2 (argparse prints its usage block first)."""
+
+    def error(self, message):
+        self.exit(2, f"error: {message} (`{self.prog} --help` lists the options)\n")
+
+
 def _parse_sets(items: list[str]) -> dict[str, str]:
     out = {}
     for item in items or []:
@@ -204,7 +212,7 @@ def _cluster_args(parser) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    ap = argparse.ArgumentParser(prog="mps", description="multiphase-mps: grains and liquids with MPS")
+    ap = _Parser(prog="mps", description="multiphase-mps: grains and liquids with MPS")
     sub = ap.add_subparsers(dest="command", required=True)
     r = sub.add_parser("run", help="run a scenario")
     r.add_argument("scenario", nargs="?", help="a scenario from `mps list` (optional with --resume)")

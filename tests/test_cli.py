@@ -186,6 +186,16 @@ def test_more_bad_input_in_process(tmp_path, capsys, args, files, field):
     assert "Traceback" not in err[0] and not out.exists()
 
 
+@pytest.mark.parametrize("args", [["run", "dam_break", "--max-steps", "abc"],
+                                  ["run", "dam_break", "--no-such-option"], []],
+                         ids=["wrong type", "unknown option", "no command"])
+def test_what_argparse_refuses_is_one_line_too(tmp_path, args):
+    r = run_mps([*args, "--out", str(tmp_path / "bad")] if args else [])
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1 and lines[0].startswith("error: "), r.stderr
+    assert "--help" in lines[0] and not (tmp_path / "bad").exists()
+
+
 def test_malformed_material_file(tmp_path):
     f = tmp_path / "m.toml"
     f.write_text("model = \n")

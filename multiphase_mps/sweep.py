@@ -119,7 +119,10 @@ def parse_grid(items: list[str]) -> dict[str, list[str]]:
 def check_sweep(scenario: str, grid: dict[str, list[str]], sets: dict[str, str]) -> None:
     """Refuse, before anything runs, what would spoil every run of the sweep (:class:`InputError`).
 
-    Grid values are not parsed here: a bad one fails only its own runs, which the table records.
+    Every value is parsed against its parameter's type and range, so a typo (``dim=2,5``,
+    ``mu=0.2,-1``) is refused before the valid runs take their time; what fails only in its
+    combination (an opening wider than the container, an l0 too coarse for one geometry) fails
+    its own runs, which the table records.
     """
     from . import registry
     from .params import parameters_of
@@ -141,6 +144,9 @@ def check_sweep(scenario: str, grid: dict[str, list[str]], sets: dict[str, str])
             raise InputError(name, f"unknown parameter; this scenario has: {', '.join(spec)}")
     for name, text in sets.items():
         spec[name].parse(text)
+    for name, values in grid.items():
+        for text in values:
+            spec[name].parse(text)
 
 
 def run_name(values: dict[str, str]) -> str:

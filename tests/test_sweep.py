@@ -104,10 +104,11 @@ def test_a_second_invocation_skips_the_complete_runs(two_by_two):
 
 @pytest.fixture(scope="module")
 def with_a_bad_value(tmp_path_factory):
-    """A grid with one bad value, through the CLI in this process: (folder, arguments, exit code,
-    stderr)."""
+    """A grid with one value that fails in its run (an opening wider than the 0.2 m container:
+    each value is in its own range, the combination is not), through the CLI in this process:
+    (folder, arguments, exit code, stderr)."""
     out = tmp_path_factory.mktemp("sweep") / "bad"
-    args = ["sweep", "cargo_dump", "--grid", "mu=0.2,-1", "--out", str(out), "--workers", "2",
+    args = ["sweep", "cargo_dump", "--grid", "opening_width=0.06,0.3", "--out", str(out), "--workers", "2",
             "--quiet"] + [a for k, v in COARSE.items() for a in ("--set", f"{k}={v}")]
     err = io.StringIO()
     with contextlib.redirect_stderr(err):
@@ -118,32 +119,34 @@ def with_a_bad_value(tmp_path_factory):
 def test_a_bad_grid_value_fails_its_run_and_the_others_complete(with_a_bad_value):
     out, _, code, err = with_a_bad_value
     assert code == 1  # some run did not complete
-    assert err.splitlines() == ["mu=-1: failed: mu: got -1: expected a number in [0, 10]"]
+    assert err.splitlines() == ["opening_width=0.3: failed: opening_width: got 0.3 m: allowed "
+                                "(0, 0.2) m (narrower than the container)"]
     rows = {r["run"]: r for r in read_table(out)}
-    good, bad = rows["mu=0.2"], rows["mu=-1"]
-    assert (good["run"], good["status"], good["exit_code"]) == ("mu=0.2", "completed", 0)
-    _assert_row_is_its_summary(good, out / "mu=0.2", {"mu": "0.2"})
-    assert (bad["run"], bad["status"], bad["exit_code"]) == ("mu=-1", "failed", 2)
-    assert bad["error"].startswith("mu: got -1") and "[0, 10]" in bad["error"]
-    assert not (out / "mu=-1").exists()  # refused before anything was written
+    good, bad = rows["opening_width=0.06"], rows["opening_width=0.3"]
+    assert (good["run"], good["status"], good["exit_code"]) == ("opening_width=0.06", "completed", 0)
+    _assert_row_is_its_summary(good, out / "opening_width=0.06", {"opening_width": "0.06"})
+    assert (bad["run"], bad["status"], bad["exit_code"]) == ("opening_width=0.3", "failed", 2)
+    assert bad["error"].startswith("opening_width: got 0.3") and "(0, 0.2)" in bad["error"]
+    assert not (out / "opening_width=0.3").exists()  # refused before anything was written
     assert not any(k.startswith("metrics.") and bad[k] is not None for k in bad)
 
 
 def test_a_rerun_resumes_a_partial_run_and_reruns_the_failed_one(with_a_bad_value):
     out, args, _, _ = with_a_bad_value
-    partial = out / "mu=0.1"
-    res = simulate("cargo_dump", {**COARSE, "mu": "0.1"}, partial, progress=False, log=_quiet,
-                   max_steps=12)
+    partial = out / "opening_width=0.08"
+    res = simulate("cargo_dump", {**COARSE, "opening_width": "0.08"}, partial, progress=False,
+                   log=_quiet, max_steps=12)
     assert res.status == "stopped at max_steps" and (partial / "checkpoint.npz").exists()
-    grid = args.index("mu=0.2,-1")
-    code = cli.main(args[:grid] + ["mu=0.2,-1,0.1"] + args[grid + 1:])
+    grid = args.index("opening_width=0.06,0.3")
+    code = cli.main(args[:grid] + ["opening_width=0.06,0.3,0.08"] + args[grid + 1:])
     assert code == 1
     rows = {r["run"]: r for r in read_table(out)}
-    assert [rows[k]["action"] for k in ("mu=0.2", "mu=-1", "mu=0.1")] == ["skipped", "run", "resumed"]
-    assert rows["mu=-1"]["status"] == "failed"
+    runs = ("opening_width=0.06", "opening_width=0.3", "opening_width=0.08")
+    assert [rows[k]["action"] for k in runs] == ["skipped", "run", "resumed"]
+    assert rows["opening_width=0.3"]["status"] == "failed"
     s = _summary(partial)
     assert s["status"] == "completed" and s["resumed"][0]["step"] == 12
-    _assert_row_is_its_summary(rows["mu=0.1"], partial, {"mu": "0.1"})
+    _assert_row_is_its_summary(rows["opening_width=0.08"], partial, {"opening_width": "0.08"})
 
 
 def _start(args, tmp_path, name):
@@ -213,6 +216,10 @@ SWEEP_BAD = [
     (["cargo_dump", "--grid", "colour=red"], "colour"),
     (["cargo_dump", "--grid", "mu=0.1", "--set", "colour=red"], "colour"),
     (["cargo_dump", "--grid", "mu=0.1", "--set", "l0=abc"], "l0"),
+    # a grid value out of its range or of the wrong type, refused before the valid runs start
+    (["cargo_dump", "--grid", "mu=0.2,-1"], "mu"),
+    (["cargo_dump", "--grid", "dim=2,5"], "dim"),
+    (["cargo_dump", "--grid", "l0=abc,0.01"], "l0"),
     (["cargo_dump", "--grid", "mu=0.1", "--set", "end_time=-1"], "end_time"),
     (["cargo_dump", "--grid", "mu=0.1", "--set", "l0"], "--set"),
     (["cargo_dump", "--grid", "mu=0.1", "--workers", "0"], "--workers"),

@@ -43,11 +43,22 @@ class ApparatusParams(RunParams):
     tank_height: float = param(0.3, "m", "height of the tank walls", lo=0.0, lo_open=True, hi=1000.0)
     depth: float = param(0.1, "m", "depth of tank and container (3D only)", lo=0.0, lo_open=True, hi=100.0)
 
+    def resolution_checks(self) -> list[tuple[float, str, int]]:
+        """What l0 must resolve: ``(length [m], what, least particles across it)``."""
+        checks = [(self.opening_width, "opening", 4), (self.container_width, "container", 8)]
+        if self.dim == 3:
+            checks.append((self.depth, "tank depth", 8))
+        return checks
+
     def __post_init__(self):
         super().__post_init__()
         if self.opening_width >= self.container_width:
             raise InputError("opening_width", f"got {self.opening_width:g} m: allowed (0, "
                              f"{self.container_width:g}) m (narrower than the container)")
+        # l0 before the checks below that depend on it: too coarse an l0 made the container's
+        # walls too thick to fit the tank, and the error blamed container_width, a default
+        first, *more = self.resolution_checks()
+        require_resolution(self.l0, *first, *more)
         wall = WALL_CELLS * self.l0
         if self.container_width + 2 * wall >= self.tank_width:
             raise InputError("container_width", f"got {self.container_width:g} m: allowed (0, "
@@ -136,10 +147,6 @@ def build_apparatus(p: ApparatusParams, name: str, materials, blocks: list[Parti
     """The scene of the apparatus holding ``blocks`` (which fill the container) of ``materials``."""
     dim = p.dim
     l0 = p.l0
-    require_resolution(l0, p.opening_width, "opening", minimum=4)
-    require_resolution(l0, p.container_width, "container")
-    if dim == 3:
-        require_resolution(l0, p.depth, "tank depth")
     half = p.tank_width / 2
     lo = np.array([-half] + ([0.0] if dim == 3 else []) + [0.0])
     hi = np.array([half] + ([p.depth] if dim == 3 else []) + [p.tank_height])

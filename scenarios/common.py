@@ -56,12 +56,27 @@ def tank_or_periodic_layer(lo, hi, l0: float, headroom: float, periodic: bool):
     return [tank_walls(lo, hi, l0)], domain_around(lo, hi, l0, headroom=headroom), None
 
 
-def require_resolution(l0: float, length: float, what: str, minimum: int = 8) -> None:
-    """Refuse an l0 that puts fewer than ``minimum`` particles across ``length``."""
-    if length / l0 < minimum - 1e-9:
-        raise InputError("l0", f"got {l0:g} m, too coarse for the geometry: allowed (0, "
-                               f"{length / minimum:.4g}] m (at least {minimum} particles across the "
-                               f"{length:g} m {what})")
+def require_resolution(l0: float, length: float, what: str, minimum: int = 8, *more) -> None:
+    """Refuse an l0 that puts fewer than ``minimum`` particles across ``length`` (or across any
+    of the ``more`` triples ``(length, what, minimum)``).
+
+    The error names the tightest of all the bounds, so that the l0 it allows passes every one
+    (naming the first that failed sent a user from one refusal to the next), rounded down to
+    four digits, so that the printed value itself is allowed (0.1 / 6 printed as 0.01667 was
+    refused)."""
+    checks = [(length, what, minimum), *more]
+    if all(n / l0 >= m - 1e-9 for n, _, m in checks):
+        return
+    n, w, m = min(checks, key=lambda c: c[0] / c[2])
+    raise InputError("l0", f"got {l0:g} m, too coarse for the geometry: allowed (0, "
+                           f"{_round_down(n / m):.4g}] m (at least {m} particles across the "
+                           f"{n:g} m {w})")
+
+
+def _round_down(x: float, digits: int = 4) -> float:
+    """``x`` > 0 rounded down to ``digits`` significant digits."""
+    q = 10.0 ** (math.floor(math.log10(x)) - digits + 1)
+    return math.floor(round(x / q, 6)) * q
 
 
 def material(name: str, overrides: dict | None = None):

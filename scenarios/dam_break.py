@@ -101,10 +101,9 @@ class Params(RunParams):
 
 
 def build_scene(p: Params) -> Scene:
-    require_resolution(p.l0, min(p.column_width, p.column_height), "column")
     dim = p.dim
-    if dim == 3:
-        require_resolution(p.l0, p.depth, "tank depth")
+    require_resolution(p.l0, min(p.column_width, p.column_height), "column", 8,
+                       *([(p.depth, "tank depth", 8)] if dim == 3 else []))
     lo = np.zeros(dim)
     hi = np.array([p.tank_length] + ([p.depth] if dim == 3 else []) + [p.tank_height])
     col_hi = hi.copy()

@@ -107,7 +107,7 @@ class InsidePressure:
             self.sum += mean_p
             self.samples += 1
             self.max_speed = max(self.max_speed, float(np.sqrt(np.max(np.einsum("ij,ij->i", v, v)))))
-            self.spread_sum += outline_spread(x) / self.radius
+            self.spread_sum += outline_spread(x, self.l0) / self.radius
         return mean_p
 
 
@@ -119,14 +119,16 @@ def pieces(x: np.ndarray, l0: float) -> int:
     return int(connected_components(graph, directed=False)[0])
 
 
-def outline_spread(x: np.ndarray, bins: int = 48) -> float:
+def outline_spread(x: np.ndarray, l0: float, bins: int = 48) -> float:
     """Spread (std) of the outline radius r(theta) [m]: the farthest particle in each of ``bins``
     sectors around the centre (2D; in 3D the sectors are taken in the x-z plane through the
-    centre, from particles within one sector's arc of it)."""
+    centre, from particles within one sector's arc of it, and at least l0: at R = 8 l0 the arc,
+    0.065 R, is half a spacing, and its slab held so few particles that a round drop read 0.21 R)."""
     c = x.mean(axis=0)
     d = x - c
     if x.shape[1] == 3:
-        d = d[np.abs(d[:, 1]) < np.max(np.linalg.norm(d, axis=1)) * np.pi / bins]
+        half = max(np.max(np.linalg.norm(d, axis=1)) * np.pi / bins, l0)
+        d = d[np.abs(d[:, 1]) < half]
         d = d[:, [0, 2]]
     theta = np.arctan2(d[:, 1], d[:, 0])
     k = np.minimum(((theta + np.pi) / (2 * np.pi) * bins).astype(np.int64), bins - 1)
@@ -174,7 +176,7 @@ def build_scene(p: Params) -> Scene:
         info={"probe": probe, "R": R, "sigma": sigma, "u_cap": u_cap,
               # the built-in fluid's potential only; a plugin's surface model has its own offset
               "cohesive": cohesive_pressure(sigma, p.l0, p.dim) if fluid.model == "fluid" else None,
-              "initial_spread": outline_spread(x) / R},
+              "initial_spread": outline_spread(x, p.l0) / R},
     )
 
 
@@ -192,7 +194,7 @@ def postprocess(result) -> dict:
             "laplace_pressure": laplace, "inside_pressure": p_in, "pressure_samples": probe.samples,
             "pressure_relative_error": (p_in - laplace) / laplace,
             "cohesive_pressure_lattice": info["cohesive"],
-            "outline_spread": outline_spread(x) / R,
+            "outline_spread": outline_spread(x, p.l0) / R,
             "outline_spread_mean": probe.spread_sum / probe.samples if probe.samples else float("nan"),
             "outline_spread_initial": info["initial_spread"],
             "pieces": pieces(x, p.l0), "max_speed_after_settling": probe.max_speed,

@@ -114,12 +114,10 @@ def _material(p: Params):
 
 def build_scene(p: Params) -> Scene:
     dim, l0 = p.dim, p.l0
-    require_resolution(l0, p.layer_depth, "layer depth", minimum=10)
-    if dim == 3:
-        # a periodic axis must be longer than 2 re = 4.2 l0
-        require_resolution(l0, p.depth, "depth across the slope", minimum=5 if p.periodic else 4)
-    if p.periodic:
-        require_resolution(l0, p.layer_length, "layer length (the period)", minimum=5)
+    # a periodic axis must be longer than 2 re = 4.2 l0
+    across = [(p.depth, "depth across the slope", 5 if p.periodic else 4)] if dim == 3 else []
+    along = [(p.layer_length, "layer length (the period)", 5)] if p.periodic else []
+    require_resolution(l0, p.layer_depth, "layer depth", 10, *across, *along)
     mat = _material(p)
     a = math.radians(p.tilt_deg)
     g_dir = np.zeros(dim)

@@ -43,8 +43,8 @@ from mps_materials.drag_kernels import richardson_zaki_exponent, terminal_veloci
 
 from mps_scenarios.apparatus import (WALL_CELLS, ApparatusParams, build_apparatus, fill_lattice,
                                      in_container)
-from mps_scenarios.common import (fall_velocity, granular_material, material, require_resolution,
-                                  script_main, tank_or_periodic_layer)
+from mps_scenarios.common import (fall_velocity, granular_material, material, script_main,
+                                  tank_or_periodic_layer)
 
 NAME = "sediment_into_water"
 DESCRIPTION = "sand dumped into a water-filled tank (or a settling suspension, against Richardson-Zaki)"
@@ -103,6 +103,11 @@ class Params(ApparatusParams):
                                "Richardson-Zaki at l0 = 5 mm against -2.7 % without)",
                                lo=0.0, hi=1.0)
 
+    def resolution_checks(self) -> list[tuple[float, str, int]]:
+        if self.layout == "suspension":  # no apparatus: the column of suspension only
+            return [(min(self.width, self.suspension_height), "suspension", 8)]
+        return super().resolution_checks() + [(self.water_depth, "water layer", 4)]
+
     def __post_init__(self):
         super().__post_init__()
         if self.layout == "suspension":
@@ -153,7 +158,6 @@ def build_scene(p: Params) -> Scene:
 
 def _dump_scene(p: Params, grains, water) -> Scene:
     """The apparatus with water in the tank and sand in the container (module docstring)."""
-    require_resolution(p.l0, p.water_depth, "water layer", minimum=4)
     half = p.tank_width / 2
     lo = np.array([-half] + ([0.0] if p.dim == 3 else []) + [0.0])
     hi = np.array([half] + ([p.depth] if p.dim == 3 else []) + [p.water_depth])
@@ -164,7 +168,6 @@ def _dump_scene(p: Params, grains, water) -> Scene:
 
 
 def _suspension_scene(p: Params, grains, water) -> Scene:
-    require_resolution(p.l0, min(p.width, p.suspension_height), "suspension")
     dim = p.dim
     lo = np.zeros(dim)
     hi = np.full(dim, p.width)

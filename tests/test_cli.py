@@ -147,6 +147,7 @@ MORE_BAD = [
     (["dam_break", "--set", "column_width=0"], {}, "column_width"),
     (["cargo_dump", "--set", "opening_width=0.3"], {}, "opening_width"),  # wider than the container
     (["cargo_dump", "--set", "container_width=2"], {}, "container_width"),  # outside the tank
+    (["cargo_dump", "--set", "l0=0.2"], {}, "l0"),  # named container_width, a default, before
     (["cargo_dump", "--set", "mu=-0.1"], {}, "mu"),
     (["cargo_dump", "--set", "material=water", "--set", "mu=0.3"], {}, "mu"),
     (["inclined_plane", "--set", "tilt_deg=90"], {}, "tilt_deg"),
@@ -303,3 +304,24 @@ def test_list_with_a_bad_material_file_is_one_error_line(tmp_path, monkeypatch, 
     out, err = capsys.readouterr()
     assert code == 2 and out == "" and len(err.strip().splitlines()) == 1
     assert "broken.toml" in err and "TOML" in err
+
+
+@pytest.mark.parametrize("scenario, sets", [
+    ("cargo_dump", {"dim": "3", "l0": "0.03"}),           # opening 0.015, tank depth 0.0125
+    ("two_layer_hydrostatic", {"dim": "3", "l0": "0.02"}),  # 0.1 m / 6 = 0.016666...
+    ("inclined_plane", {"dim": "3", "periodic": "true", "l0": "0.02"}),
+], ids=["cargo_dump_3d", "two_layer_3d", "inclined_plane_periodic_3d"])
+def test_a_too_coarse_l0_names_the_bound_that_runs(scenario, sets):
+    """The l0 error names the tightest of the scene's bounds, rounded down, so that the printed
+    value itself is accepted (before: the first bound that failed, then the next on retry; and
+    0.1 / 6 printed as 0.01667, which was refused)."""
+    import re
+
+    from multiphase_mps import InputError
+    from multiphase_mps.run import prepare
+
+    with pytest.raises(InputError) as e:
+        prepare(scenario, sets)
+    assert e.value.field == "l0"
+    bound = re.search(r"allowed \(0, ([0-9.e-]+)\] m", e.value.message).group(1)
+    prepare(scenario, {**sets, "l0": bound})  # builds the scene: no error

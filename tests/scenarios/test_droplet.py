@@ -117,3 +117,18 @@ def test_capillary_time_step_limit_refuses_a_fixed_dt_past_it():
     with pytest.raises(InputError) as e:
         prepare("droplet", {"dt": "0.01"})
     assert "capillary" in str(e.value)
+
+
+def test_a_coarse_3d_ball_reads_round():
+    """The 3D outline is sampled in a slab through the centre at least l0 thick: at R = 8 l0 the
+    sector's arc alone (0.065 R, half a spacing) held so few particles that a ball read 0.21 R."""
+    from mps_scenarios.droplet import outline_spread
+
+    # a ball cut from a lattice jittered by 0.2 l0: round to within its jitter
+    sim = prepare("droplet", {"dim": "3", "l0": "0.001875", "jitter": "0.2"})[2]
+    R = sim.scene.info["R"]
+    assert R / 0.001875 == pytest.approx(8.0, rel=0.05)
+    assert sim.scene.info["initial_spread"] < 0.05      # measured 0.035
+    a = sim.state.arrays
+    x = a["x"][a["kind"] == 0]
+    assert outline_spread(x, 0.0) / R > 0.06             # the arc alone: 0.084

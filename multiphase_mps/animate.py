@@ -112,7 +112,12 @@ def frame_layers(frame: dict, by: str, materials: list[dict], clim) -> list[tupl
     particles (one actor per material with ``by="material"``, else one coloured by ``by``)."""
     wall = frame["is_boundary"] == 1
     pts = frame["points"]
-    layers = [("walls", pts[wall], {"color": "gray", "point_size": 3})]
+    walls = pts[wall]
+    if len(walls) and np.ptp(pts[:, 1]) > 0.0 and (~wall).any():
+        # 3D, seen from the -y side (set_view): a cut-away, without the wall and dummy layers in
+        # front of the material, which would hide it
+        walls = walls[walls[:, 1] >= pts[~wall, 1].min()]
+    layers = [("walls", walls, {"color": "gray", "point_size": 3})]
     dots = {"point_size": 5, "render_points_as_spheres": True}
     if by == "material":
         for k, m in enumerate(materials):
@@ -123,6 +128,16 @@ def frame_layers(frame: dict, by: str, materials: list[dict], clim) -> list[tupl
                                                  "cmap": _CMAPS[by], **dots,
                                                  "scalar_bar_args": {"title": _TITLES[by]}}))
     return layers
+
+
+def set_view(plotter, dim: int) -> None:
+    """The camera: the x-z plane in 2D; in 3D from the front (-y), raised and a little to the
+    right, so that x runs to the right and z up as in 2D (pyvista's isometric view looks from +y,
+    which mirrors x: a dam-break column at the left wall showed on the right)."""
+    if dim == 2:
+        plotter.view_xz()
+    else:
+        plotter.view_vector((0.35, -1.0, 0.45), viewup=(0.0, 0.0, 1.0))
 
 
 def add_material_legend(plotter, materials: list[dict]) -> None:
@@ -162,7 +177,7 @@ def animate(run_dir: Path, by: str = "material", out: Path | None = None, fps: f
             if k == 0:
                 if by == "material":
                     add_material_legend(p, materials)
-                p.view_xz() if summary.get("dim", 2) == 2 else p.view_isometric()
+                set_view(p, summary.get("dim", 2))
                 p.reset_camera(bounds=bounds)
             writer.append_data(p.screenshot(return_img=True))
     finally:

@@ -41,7 +41,7 @@ def render_frames(run_dir: Path, times: list[float] | None = None, color_by: str
     os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
     import pyvista as pv
 
-    from .animate import add_material_legend, extent, frame_layers, materials_of
+    from .animate import add_material_legend, extent, frame_layers, materials_of, set_view
     from .output import read_frame, read_pvd
 
     run_dir = Path(run_dir)
@@ -64,10 +64,7 @@ def render_frames(run_dir: Path, times: list[float] | None = None, color_by: str
         if by == "material":
             add_material_legend(p, materials)
         p.add_text(f"{summary.get('scenario', '')}  t = {t:.3f} s", font_size=12)
-        if dim == 2:
-            p.view_xz()
-        else:
-            p.view_isometric()
+        set_view(p, dim)
         name = snap / f"snapshot_{k:05d}_t{t:.3f}.png"
         p.screenshot(str(name))
         p.close()

@@ -49,7 +49,7 @@ def plane_ratios(tilt_deg: float, scaling: str, mu: float = 0.4, rows: int = 10,
         "mu": str(mu), "scaling": scaling, "tilt_deg": str(tilt_deg), "l0": str(l0),
         "layer_depth": str(rows * l0), "layer_length": str(length * l0),
         "floor_length": str(2 * length * l0), "end_time": "1e-4", "frame_dt": "1e-4",
-        "settle_time": "0", "dim": str(dim), "depth": str(4 * l0),
+        "settle_time": "0", "dim": str(dim), **({"depth": str(4 * l0)} if dim == 3 else {}),
         **({} if overburden is None else {"overburden": overburden}),
         **({} if column is None else {"column": column})},
         out=None, progress=False, log=lambda *a, **k: None)

@@ -24,7 +24,9 @@ class Parameter:
 
     ``lo``/``hi`` bound the value (``lo_open``/``hi_open`` make a bound exclusive); ``choices``
     lists the allowed values of a string or integer parameter; ``optional`` lets the value be
-    ``None`` (for example ``dt = None``: adaptive time step).
+    ``None`` (for example ``dt = None``: adaptive time step); ``dims``: the space dimensions in
+    which the parameter means something (None: all), so that a value given in another one is
+    refused rather than ignored (a tank's depth in 2D).
     """
 
     name: str
@@ -38,6 +40,7 @@ class Parameter:
     hi_open: bool = False
     choices: tuple | None = None
     optional: bool = False
+    dims: tuple | None = None
 
     def allowed(self) -> str:
         if self.choices is not None:
@@ -147,6 +150,11 @@ def from_overrides(cls, overrides: dict[str, str]):
             known = ", ".join(spec)
             raise InputError(name, f"unknown parameter; this scenario has: {known}")
         values[name] = spec[name].parse(text)
+    dim = values.get("dim", spec["dim"].default if "dim" in spec else None)
+    for name in values:
+        if spec[name].dims is not None and dim not in spec[name].dims:
+            raise InputError(name, f"applies with dim {' or '.join(map(str, spec[name].dims))} only; "
+                                   f"got dim {dim}, where it would be ignored")
     return cls(**values)
 
 

@@ -41,7 +41,8 @@ class ApparatusParams(RunParams):
                                  lo=0.0, lo_open=True, hi=100.0)
     tank_width: float = param(1.0, "m", "inner width of the tank", lo=0.0, lo_open=True, hi=1000.0)
     tank_height: float = param(0.3, "m", "height of the tank walls", lo=0.0, lo_open=True, hi=1000.0)
-    depth: float = param(0.1, "m", "depth of tank and container (3D only)", lo=0.0, lo_open=True, hi=100.0)
+    depth: float = param(0.1, "m", "depth of tank and container (3D only)", lo=0.0, lo_open=True, hi=100.0,
+                         dims=(3,))
 
     def resolution_checks(self) -> list[tuple[float, str, int]]:
         """What l0 must resolve: ``(length [m], what, least particles across it)``."""

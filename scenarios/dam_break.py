@@ -66,7 +66,8 @@ class Params(RunParams):
     tank_height: float = param(0.6, "m", "height of the tank walls", lo=0.0, lo_open=True, hi=100.0)
     column_width: float = param(0.15, "m", "width a of the column", lo=0.0, lo_open=True, hi=100.0)
     column_height: float = param(0.3, "m", "height of the column", lo=0.0, lo_open=True, hi=100.0)
-    depth: float = param(0.15, "m", "depth of tank and column (3D only)", lo=0.0, lo_open=True, hi=100.0)
+    depth: float = param(0.15, "m", "depth of tank and column (3D only)", lo=0.0, lo_open=True, hi=100.0,
+                         dims=(3,))
     material: str = param("water", "", "material of the column (a name from `mps list`)")
     mu: float = param(None, "", "override of the friction coefficient of a granular material",
                       lo=0.0, hi=10.0, optional=True)

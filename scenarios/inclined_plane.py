@@ -70,7 +70,7 @@ class Params(RunParams):
     tilt_deg: float = param(10.0, "deg", "tilt alpha of the floor", lo=0.0, hi=80.0)
     initial_speed: float = param(0.0, "m/s", "initial down-slope speed of the layer", lo=0.0, hi=20.0)
     layer_length: float = param(0.2, "m", "length of the layer along the slope (the period if "
-                                "periodic)", lo=0.0, lo_open=True, hi=100.0)
+                                "periodic)", lo=0.0, lo_open=True, hi=100.0, dims=(3,))
     layer_depth: float = param(0.05, "m", "depth of the layer normal to the floor", lo=0.0, lo_open=True, hi=100.0)
     floor_length: float = param(0.5, "m", "length of the floor", lo=0.0, lo_open=True, hi=1000.0)
     depth: float = param(0.02, "m", "depth across the slope (3D only; the period across it if "
@@ -80,7 +80,7 @@ class Params(RunParams):
                            type=bool)
     side_wall_friction: float = param(1.0, "", "factor on the grains' wall friction against the "
                                       "two side walls (3D only; 0: smooth sides, plane strain)",
-                                      lo=0.0, hi=10.0)
+                                      lo=0.0, hi=10.0, dims=(3,))
     settle_time: float = param(0.3, "s", "start of the velocity fit (after the pressure settles)",
                                lo=0.0, hi=1e5)
     judge_window: float = param(0.2, "s", "the rest criterion is applied over the last this long",

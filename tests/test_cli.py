@@ -148,6 +148,10 @@ MORE_BAD = [
     (["cargo_dump", "--set", "opening_width=0.3"], {}, "opening_width"),  # wider than the container
     (["cargo_dump", "--set", "container_width=2"], {}, "container_width"),  # outside the tank
     (["cargo_dump", "--set", "l0=0.2"], {}, "l0"),  # named container_width, a default, before
+    # a 3D-only parameter given in 2D, where it would be ignored
+    (["dam_break", "--set", "depth=0.05"], {}, "depth"),
+    (["cargo_dump", "--set", "depth=0.2"], {}, "depth"),
+    (["inclined_plane", "--set", "side_wall_friction=0"], {}, "side_wall_friction"),
     (["cargo_dump", "--set", "mu=-0.1"], {}, "mu"),
     (["cargo_dump", "--set", "material=water", "--set", "mu=0.3"], {}, "mu"),
     (["inclined_plane", "--set", "tilt_deg=90"], {}, "tilt_deg"),

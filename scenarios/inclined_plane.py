@@ -70,11 +70,11 @@ class Params(RunParams):
     tilt_deg: float = param(10.0, "deg", "tilt alpha of the floor", lo=0.0, hi=80.0)
     initial_speed: float = param(0.0, "m/s", "initial down-slope speed of the layer", lo=0.0, hi=20.0)
     layer_length: float = param(0.2, "m", "length of the layer along the slope (the period if "
-                                "periodic)", lo=0.0, lo_open=True, hi=100.0, dims=(3,))
+                                "periodic)", lo=0.0, lo_open=True, hi=100.0)
     layer_depth: float = param(0.05, "m", "depth of the layer normal to the floor", lo=0.0, lo_open=True, hi=100.0)
     floor_length: float = param(0.5, "m", "length of the floor", lo=0.0, lo_open=True, hi=1000.0)
     depth: float = param(0.02, "m", "depth across the slope (3D only; the period across it if "
-                         "periodic)", lo=0.0, lo_open=True, hi=100.0)
+                         "periodic)", lo=0.0, lo_open=True, hi=100.0, dims=(3,))
     periodic: bool = param(False, "", "an infinite layer: periodic along the slope (3D: and across "
                            "it), no end walls, no free face; floor_length is then not used",
                            type=bool)

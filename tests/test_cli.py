@@ -152,6 +152,7 @@ MORE_BAD = [
     (["dam_break", "--set", "depth=0.05"], {}, "depth"),
     (["cargo_dump", "--set", "depth=0.2"], {}, "depth"),
     (["inclined_plane", "--set", "side_wall_friction=0"], {}, "side_wall_friction"),
+    (["inclined_plane", "--set", "depth=0.05"], {}, "depth"),
     (["cargo_dump", "--set", "mu=-0.1"], {}, "mu"),
     (["cargo_dump", "--set", "material=water", "--set", "mu=0.3"], {}, "mu"),
     (["inclined_plane", "--set", "tilt_deg=90"], {}, "tilt_deg"),

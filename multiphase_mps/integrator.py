@@ -284,6 +284,12 @@ class Simulation:
 
     # ------------------------------------------------------------------ set-up
 
+    def _flag_free_surface(self, a: dict, count) -> None:
+        """``a["free_surface"]`` from the number density and neighbour counts (method.md section 2)."""
+        ops.free_surface(a["n"], count, a["kind"], self.cfg.beta(self.dim) * self.lattice.n0,
+                         self.cfg.surface_count_ratio * self.lattice.neighbor_count0,
+                         a["free_surface"])
+
     def _initial_state(self) -> RunState:
         sc = self.scene
         xs, vs, mats, kinds, groups = [], [], [], [], []
@@ -325,10 +331,12 @@ class Simulation:
             arrays["wall_friction"] = np.concatenate(
                 [np.ones(sum(len(b.x) for b in sc.blocks))] + [w.friction_factors() for w in sc.walls])
         st = RunState(arrays)
-        # number density of the initial state, for the first frame
+        # number density and free-surface flag of the initial state, for the first frame (the
+        # flag was 0 everywhere there; the first step sets both again before it uses them)
         self.nl_new.build(x)
         ops.number_density(self.nl_new.start, self.nl_new.w, arrays["n"])
         arrays["neighbor_count"][:] = self.nl_new.count
+        self._flag_free_surface(arrays, self.nl_new.count)
         st.ledger["initial_energy"] = sum(self._energies(st))
         # the potential energy gravity can release: M |g| (mean height - lowest particle)
         rows = kind == MATERIAL
@@ -570,9 +578,7 @@ class Simulation:
                 np.copyto(a["neighbor_count"], nl.count, where=~dummy)
             if self.multi_density:
                 _wall_density(a["kind"], a["mat"], a["rho"].copy(), nl.start, nl.j, a["rho"])
-            ops.free_surface(a["n"], nl.count, a["kind"], self.cfg.beta(self.dim) * self.lattice.n0,
-                             self.cfg.surface_count_ratio * self.lattice.neighbor_count0,
-                             a["free_surface"])
+            self._flag_free_surface(a, nl.count)
         # --- 4. one PPE for every material, pressure correction -------------------------------
         self.ppe.set_density_weight(self.density_gamma(dt), self.density_gamma_stiff(dt),
                                     DENSITY_STIFFEN_FROM, DENSITY_STIFF_AT)

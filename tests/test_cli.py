@@ -36,6 +36,11 @@ def test_run_writes_the_output_contract(tmp_path):
         assert k in f1
     assert f1["id"].dtype == np.int64 and f1["velocity"].shape[1] == 3
     assert np.all(f1["points"][:, 1] == 0.0)  # 2D: y = 0, z up
+    # frame 0 carries the initial state's free surface (it read 0 everywhere): the column's top
+    # row and its face, not its interior
+    water0 = f0["is_boundary"] == 0
+    top = water0 & (f0["points"][:, 2] > f0["points"][water0, 2].max() - 1e-9)
+    assert f0["free_surface"][top].all() and 0 < f0["free_surface"][water0].mean() < 0.5
     s = json.loads((out / "summary.json").read_text())
     assert s["schema_version"] == 1 and s["status"] == "completed"
     # the gate (a wall removed at t = 0) is counted as built, not at the end
